@@ -9,17 +9,17 @@ order. Each report folder is written by ``write_report`` (atomic, with its manif
 
 from __future__ import annotations
 
+import functools
 import glob
 import json
-import multiprocessing
 import os
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ctrlrun.errors import Issue, OutputError, RunError, SpecError
+from ctrlrun.executors import Executor, run_tasks
 from ctrlrun.report.files import MANIFEST_NAME, check_output_folder
 from ctrlrun.report.index import IndexRow
 
@@ -120,19 +120,9 @@ def run_planned(entries: Sequence[Planned | IndexRow], out_dir: Path, workers: i
 
     if progress is not None:
         progress(0, total, f"0/{total} experiments")
-    if workers <= 1:
-        for index, entry in todo:
-            finished(index, run_entry(entry, out_dir))
-    else:
-        # Workers start from a clean process (forkserver; spawn where there is none), not
-        # a fork of this one with its progress-bar thread (which may deadlock).
-        methods = multiprocessing.get_all_start_methods()
-        context = multiprocessing.get_context("forkserver" if "forkserver" in methods
-                                              else "spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = {pool.submit(run_entry, entry, out_dir): i for i, entry in todo}
-            for future in as_completed(futures):
-                finished(futures[future], future.result())
+    run_tasks(functools.partial(run_entry, out_dir=out_dir), [entry for _, entry in todo],
+              Executor(workers),
+              lambda k, row: finished(todo[k][0], row))
     return [row for row in rows if row is not None]
 
 

@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from ctrlrun.analysis.loop_analysis import LoopAnalysis
     from ctrlrun.controllers.solve_log import SolveLog
 
-__all__ = ["CheckResult", "Result", "Timeseries"]
+__all__ = ["CheckResult", "Result", "Timeseries", "VariantOutcome"]
 
 
 @dataclass(frozen=True)
@@ -109,3 +109,22 @@ class Result:
         from ctrlrun.report import write_report
 
         return write_report(self, Path(out_dir))
+
+
+@dataclass(frozen=True)
+class VariantOutcome:
+    """What one variant of a sweep gives its row of variants.csv and the sweep figures.
+
+    ``exit_code`` is the variant's own (0 passed, 1 a check failed, 2 invalid, 3 the run
+    failed; ``error`` says why for 2 and 3). ``metrics`` and ``checks`` are those a
+    ``ctrlrun run`` of the variant reports; ``t`` and ``y`` (s, output units) are its
+    response for the overlay and envelope, None where the variant did not run.
+    """
+
+    index: int
+    exit_code: int
+    metrics: dict[str, float | None] = field(default_factory=dict)
+    checks: tuple[CheckResult, ...] = ()
+    error: str = ""
+    t: np.ndarray | None = None
+    y: np.ndarray | None = None
