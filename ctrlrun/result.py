@@ -13,7 +13,7 @@ if TYPE_CHECKING:
     from ctrlrun.analysis.loop_analysis import LoopAnalysis
     from ctrlrun.controllers.solve_log import SolveLog
 
-__all__ = ["CheckResult", "Result", "Timeseries", "VariantOutcome"]
+__all__ = ["CheckResult", "Result", "SweepResult", "Timeseries", "VariantOutcome"]
 
 
 @dataclass(frozen=True)
@@ -128,3 +128,28 @@ class VariantOutcome:
     error: str = ""
     t: np.ndarray | None = None
     y: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """A sweep's run: what varied, each variant's values and outcome, in variant order.
+
+    ``paths`` are the swept parameter paths as written (``controller.kp``), the columns
+    of variants.csv after ``variant``; ``values[i]`` holds variant i's value of each.
+    ``mode`` is ``product``, ``zip`` or ``monte_carlo`` (then ``seed`` and ``samples``
+    say how values were drawn). ``output_name`` and ``output_unit`` label the response
+    of ``VariantOutcome.y``; ``executor`` says where the variants ran.
+    """
+
+    name: str
+    source: str
+    experiment_sha256: str
+    mode: str
+    paths: tuple[str, ...]
+    values: tuple[tuple[float, ...], ...]
+    outcomes: tuple[VariantOutcome, ...]
+    seed: int | None = None
+    output_name: str = "y"
+    output_unit: str = ""
+    executor: str = "serial"
+    versions: dict[str, str] = field(default_factory=dict)
