@@ -1,7 +1,7 @@
 """The ``ctrlrun`` command line: options in, stage calls, rich output, exit code.
 
 Exit codes: 0 done and every check held; 1 a check failed; 2 invalid input;
-3 the run failed (or an internal error); 130 interrupted (Ctrl-C).
+3 the run failed (or an internal error); 130 interrupted (Ctrl-C or SIGTERM).
 """
 
 from __future__ import annotations
@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
 import sys
 import traceback
 from collections.abc import Callable
@@ -42,8 +43,13 @@ Debug = Annotated[bool, typer.Option("--debug", help="Show tracebacks of interna
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Console-script entry point; SIGTERM interrupts as Ctrl-C does (temp files removed)."""
+    signal.signal(signal.SIGTERM, _interrupt)
     app()
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
 
 
 def _guarded(action: Callable[[], int], debug: bool) -> int:
