@@ -27,6 +27,7 @@ from ctrlrun.checks import evaluate_checks
 from ctrlrun.compile import Pipeline, compile_experiment, simulate_pipeline
 from ctrlrun.controllers import (
     Controller,
+    GainScheduleController,
     MpcController,
     NmpcController,
     PidController,
@@ -34,6 +35,7 @@ from ctrlrun.controllers import (
     proportional_controller,
 )
 from ctrlrun.errors import SimulationDivergedError
+from ctrlrun.frozen_points import schedule_record
 from ctrlrun.plants.nonlinear import (
     EQUILIBRIUM_TOLERANCE,
     equilibrium_note,
@@ -43,7 +45,7 @@ from ctrlrun.records import root_pairs
 from ctrlrun.result import Result, Timeseries
 from ctrlrun.sim.engine import Progress, Trajectory
 from ctrlrun.spec import Experiment
-from ctrlrun.spec.experiment import MARGIN_METRICS
+from ctrlrun.spec.experiment import MARGIN_METRICS, SCHEDULE_METRICS
 from ctrlrun.spec.loader import experiment_sha256, overrides_of, source_label
 from ctrlrun.spec.plants import sample_time_of
 
@@ -99,6 +101,8 @@ def run(
         **design_records(pipeline),
     }
     check_values = dict(metrics.values)
+    if "schedule" in analysis:
+        check_values.update({k: analysis["schedule"][k] for k in SCHEDULE_METRICS})
     solve_log = getattr(pipeline.controller, "solve_log", None)
     if solve_log is not None:
         document = solve_log_document(solve_log, **_solver_context(pipeline.controller))
@@ -183,6 +187,8 @@ def analyze_experiment(pipeline: Pipeline, stable: bool | None = None) -> Experi
         return None
     if pipeline.open_loop:
         controller = proportional_controller(1.0, controller.sample_time)
+    if isinstance(controller, GainScheduleController):
+        controller = controller.frozen(controller.nominal_value)
     if stable is None:
         stable = closed_loop_stability(plant, controller).stable
     return analyze_loops(plant, controller, stable)
@@ -297,6 +303,8 @@ def design_records(pipeline: Pipeline) -> dict[str, Any]:
         records["linearization"] = linearization
     if isinstance(pipeline.controller, StateFeedbackController):
         records["design"] = design_record(pipeline.controller, design_point_notes(pipeline))
+    if isinstance(pipeline.controller, GainScheduleController):
+        records["schedule"] = schedule_record(pipeline)
     return records
 
 

@@ -18,6 +18,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ctrlrun.controllers.gain_schedule import (
+    GainScheduleController,
+    gain_schedule_controller,
+    schedule_source,
+)
 from ctrlrun.controllers.mpc import MpcController, mpc_controller
 from ctrlrun.controllers.nmpc import NmpcController, nmpc_controller
 from ctrlrun.controllers.open_loop import OpenLoopController
@@ -27,9 +32,11 @@ from ctrlrun.plants.linear import LinearPlant
 from ctrlrun.plants.nonlinear_model import NonlinearModel
 from ctrlrun.sim.ops import Ops
 from ctrlrun.spec import controllers as spec
+from ctrlrun.spec.gain_schedule import GainSchedule as GainScheduleSpec
 
-__all__ = ["Controller", "MpcController", "NmpcController", "OpenLoopController", "PidController",
-           "StateFeedbackController", "build_controller", "proportional_controller"]
+__all__ = ["Controller", "GainScheduleController", "MpcController", "NmpcController",
+           "OpenLoopController", "PidController", "StateFeedbackController", "build_controller",
+           "proportional_controller"]
 
 
 class Controller(Protocol):
@@ -72,6 +79,9 @@ def build_controller(controller: spec.Controller, sample_time: float, plant: Lin
         return nmpc_controller(controller, model, sample_time, preview, model_steps)
     if isinstance(controller, spec.Pid):
         return pid_controller(controller, sample_time)
+    if isinstance(controller, GainScheduleSpec):
+        return gain_schedule_controller(controller, sample_time,
+                                        *schedule_source(controller, plant, model, reference))
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)
     return OpenLoopController(sample_time, plant.n_inputs, plant.n_outputs)

@@ -111,7 +111,7 @@ def render_markdown(result: Result, figure_paths: Mapping[str, Sequence[str | Pu
         loop = result.analysis["loop"]
         title = (f"### Loop L(z) = C(z)·G(z), sampled every {format_number(loop['sample_time'])} s"
                  if loop.get("sample_time") else "### Loop L = C·G")
-        analysis += [title, "", *loop_sections(loop, level=4)]
+        analysis += [*([""] if analysis else []), title, "", *loop_sections(loop, level=4)]
         analysis += [f"- {note}" for note in loop.get("notes", [])] + [""]
     lines += _section("Analysis", analysis)
     captions = {}

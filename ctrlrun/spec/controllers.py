@@ -719,5 +719,7 @@ def check_nmpc_sizes(controller: Nmpc, n_states: int, n_inputs: int) -> None:
         _expect_length("controller.constraints.x.max", bounds.max, n_states, "one per state")
 
 
-Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc,
+from ctrlrun.spec.gain_schedule import GainSchedule  # noqa: E402 (it builds on Pid)
+
+Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc | GainSchedule,
                        Field(discriminator="kind")]

@@ -30,6 +30,7 @@ from ctrlrun.spec.controllers import (
     check_nmpc_sizes,
     check_state_feedback_sizes,
 )
+from ctrlrun.spec.gain_schedule import GainSchedule, check_schedule_variable
 from ctrlrun.spec.plants import (
     DcMotor,
     FirstOrder,
@@ -55,6 +56,7 @@ __all__ = [
     "MARGIN_METRICS",
     "MPC_KINDS",
     "MPC_METRICS",
+    "SCHEDULE_METRICS",
     "STEP_METRICS",
     "Check",
     "Experiment",
@@ -92,7 +94,10 @@ STABILITY_CHECKS = ("closed_loop_stable", "routh_stable", "controllable", "obser
 MPC_METRICS = ("solve_time_median_ms", "solve_time_p95_ms", "solve_time_max_ms",
                "infeasible_steps")
 MPC_KINDS = ("mpc", "nmpc")
-CHECK_METRICS = STEP_METRICS + MARGIN_METRICS + STABILITY_CHECKS + MPC_METRICS
+# The worst frozen-point margins of a gain schedule (its table of sampled loops).
+SCHEDULE_METRICS = ("schedule_min_gain_margin_db", "schedule_min_phase_margin_deg")
+CHECK_METRICS = (STEP_METRICS + MARGIN_METRICS + STABILITY_CHECKS + MPC_METRICS
+                 + SCHEDULE_METRICS)
 # Metrics of the control signal; the other step metrics belong to an output.
 CONTROL_METRICS = ("max_abs_control", "control_energy")
 _OUTPUT_METRICS = tuple(m for m in STEP_METRICS if m not in CONTROL_METRICS)
@@ -299,14 +304,22 @@ class Experiment(StrictModel):
                 raise field_error(f"checks.{index}.metric", f"expected a controller that "
                                   f"solves every sample ({' or '.join(MPC_KINDS)}) for "
                                   f"{check.metric}, got kind {self.controller.kind}")
-        if isinstance(self.controller, Pid) and (n_inputs, n_outputs) != (1, 1):
+            if check.metric in SCHEDULE_METRICS and not isinstance(self.controller,
+                                                                   GainSchedule):
+                raise field_error(f"checks.{index}.metric", f"expected kind gain_schedule for "
+                                  f"{check.metric} (its frozen-point table), got kind "
+                                  f"{self.controller.kind}")
+        if isinstance(self.controller, Pid | GainSchedule) and (n_inputs, n_outputs) != (1, 1):
             raise field_error(
                 "controller.kind",
-                f"expected a single-input single-output plant for pid, got {n_inputs} inputs "
+                f"expected a single-input single-output plant for {self.controller.kind}, got "
+                f"{n_inputs} inputs "
                 f"and {n_outputs} outputs",
             )
         if isinstance(self.controller, Nmpc):
             self._check_nmpc()
+        if isinstance(self.controller, GainSchedule):
+            check_schedule_variable(self.controller.variable, self.plant)
         if not isinstance(self.plant, NonlinearPlant | NonlinearLibraryPlant):
             self._check_linear_simulation()
         if isinstance(self.controller, Lqr | StateFeedback | Mpc):
@@ -441,7 +454,7 @@ class Experiment(StrictModel):
         advice = "plant.dt" if discrete else "dt"
         delay_field, delay = _delay(self.plant)
         order = _order(self.plant)
-        controller_states = 3 if isinstance(self.controller, Pid) else 0
+        controller_states = 3 if isinstance(self.controller, Pid | GainSchedule) else 0
         if isinstance(self.controller, Lqr | StateFeedback):
             controller_states = order or 3  # the estimates x̂
         if isinstance(self.controller, Mpc):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ctrlrun.controllers import OpenLoopController, PidController
+from ctrlrun.controllers.gain_schedule import gain_schedule_controller
 from ctrlrun.controllers.mpc import mpc_controller
 from ctrlrun.controllers.relay import RelayController
 from ctrlrun.controllers.state_feedback import state_feedback_controller
@@ -15,6 +16,7 @@ from ctrlrun.sim.engine import simulate
 from ctrlrun.sim.ops import NUMPY
 from ctrlrun.sim.signals import SampledSignals
 from ctrlrun.spec.controllers import Kalman, Lqr, Luenberger, Mpc, MpcConstraints, StateFeedback
+from ctrlrun.spec.gain_schedule import GainSchedule
 
 # The state-feedback families are designed on the contract's plant 1/(s² + s + 1) without
 # its dead time (the realisation has 2 states).
@@ -25,6 +27,11 @@ FAMILIES = {
     "pid": PidController(2.0, 1.0, 0.3, 1.0, 0.0, 0.02, -3.0, 3.0, "clamping", 1.0, 0.02),
     "pid-back-calculation": PidController(2.0, 1.0, 0.0, 0.5, 0.0, 0.0, -1.0, 1.0,
                                           "back_calculation", 0.5, 0.02),
+    "gain_schedule-on-output": gain_schedule_controller(
+        GainSchedule(kind="gain_schedule", variable="y", output_limits=[-3.0, 3.0],
+                     points=[{"at": 0.0, "kp": 2.0, "ki": 1.0, "kd": 0.3},
+                             {"at": 0.8, "kp": 0.5, "ki": 0.4, "kd": 0.1}]),
+        0.02, "output", 0.0),
     "open_loop": OpenLoopController(0.02),
     "relay": RelayController(1.0, 0.05, 0.02),
     "lqr": state_feedback_controller(Lqr(kind="lqr", Q=[1.0, 1.0], R=[1.0], tracking="nbar"),
