@@ -213,11 +213,11 @@ def _verdict(sweep: SweepResult, worst: int | None) -> str:
             check = next(c for o in outcomes for c in o.checks)
             limit = _limit_text(check) if check.min is not None or check.max is not None else ""
             held = sum(c.passed for o in outcomes for c in o.checks)
-            subject = f"`{_code(check.metric)}`" + (f" {limit}" if limit else "")
+            subject = f"`{_code(check.metric)}`" + (f" {limit}" if limit else "") + ":"
         else:
             held = sum(o.exit_code == 0 for o in outcomes)
             subject = f"All {len(metrics)} checks"
-        text = (f"{mark} **{subject}: held in {held} of {total} variants "
+        text = (f"{mark} **{subject} held in {held} of {total} variants "
                 f"({_percent(held, total)})**")
     if worst is not None:
         text += f"; worst: {_variant_name(sweep, worst)}{_worst_reason(outcomes[worst])}"

@@ -219,3 +219,40 @@ def test_sweep_report_ten_thousand_variants_draws_a_bounded_overlay(tmp_path):
         f"✅ **`rise_time` ≤ 1: held in 10000 of 10000 variants (100 %)**; worst: variant "
         f"{low_gain} (`controller.kp` = {gains[low_gain]:.4g})")
     assert "Not drawn (no finite value in any variant): `gain_margin`." in text
+
+
+def _two_checks(outcome: VariantOutcome, stable: bool = True) -> VariantOutcome:
+    """``outcome`` checked also for phase_margin_deg ≥ 100 and closed-loop stability."""
+    margin = outcome.metrics["phase_margin_deg"]
+    checks = (*outcome.checks, CheckResult("phase_margin_deg", margin >= 100.0, margin, min=100.0),
+              CheckResult("closed_loop_stable", stable, stable))
+    return VariantOutcome(outcome.index, 0 if all(c.passed for c in checks) else 1,
+                          outcome.metrics, checks, t=outcome.t, y=outcome.y)
+
+
+def test_sweep_report_several_checks_verdict_and_table():
+    # Only K = 5 holds both (settling 0.652 s ≤ 1, margin 101.5° ≥ 100); K = 10 misses
+    # the margin (95.74°). Largest relative violation: K = 0.5's settling, (2.608 − 1)/1,
+    # beyond K = 10's margin, (100 − 95.74)/100.
+    outcomes = tuple(_two_checks(_ran(i, k)) for i, k in enumerate(GAINS))
+    text = render_sweep_markdown(_sweep(outcomes, tuple((k,) for k in GAINS)), {})
+    assert text.splitlines()[2] == (
+        "❌ **All 3 checks held in 1 of 5 variants (20 %)**; worst: variant 0 "
+        f"(`controller.kp` = 0.5) with `settling_time` = {math.log(50.0) / 1.5:.4g} s "
+        "(limit ≤ 1).")
+    assert _table_rows(text, "Checks") == [
+        ["`settling_time`", "≤ 1", "2", "3", "0", "40 %"],
+        ["`phase_margin_deg`", "≥ 100", "4", "1", "0", "80 %"],
+        ["`closed_loop_stable`", "stable", "5", "0", "0", "100 %"],
+        ["all checks", "", "1", "4", "0", "20 %"]]
+
+
+def test_sweep_report_failed_verdict_without_value_is_the_worst_violation():
+    # A false stability verdict has no relative amount: it counts as violated without
+    # bound, so K = 10 (unstable here) outranks K = 0.5's 161 % settling excess.
+    outcomes = tuple(_two_checks(_ran(i, k), stable=k != 10.0) for i, k in enumerate(GAINS))
+    assert rank_variants(outcomes)[0] == 4
+    text = render_sweep_markdown(_sweep(outcomes, tuple((k,) for k in GAINS)), {})
+    assert text.splitlines()[2].endswith(
+        "worst: variant 4 (`controller.kp` = 10) with `closed_loop_stable` = false "
+        "(limit stable).")
