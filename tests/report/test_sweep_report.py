@@ -2,7 +2,7 @@
 
 Reference: a proportional gain K on G(s) = 1/(s + 1) from rest, unit step. The closed
 loop K/(s + 1 + K) gives y = K/(1+K)·(1 − e^{−(1+K)t}), so (closed forms)
-rise_time = ln 9/(1+K), settling_time = ln 50/(1+K), steady_state_value = K/(1+K);
+settling_time = ln 50/(1+K) (rise_time ln 9/(1+K));
 L = K/(s + 1) crosses |L| = 1 at ω = √(K² − 1) for K > 1, phase margin
 180° − atan(√(K² − 1)); for K ≤ 1 there is no crossover, the margin is infinite.
 """
@@ -34,8 +34,7 @@ def _phase_margin(gain: float) -> float:
 
 def _ran(index: int, gain: float) -> VariantOutcome:
     settling = math.log(50.0) / (1 + gain)
-    metrics = {"rise_time": math.log(9.0) / (1 + gain), "settling_time": settling,
-               "steady_state_value": gain / (1 + gain), "phase_margin_deg": _phase_margin(gain),
+    metrics = {"settling_time": settling, "phase_margin_deg": _phase_margin(gain),
                "delay_margin_s": None}
     check = CheckResult("settling_time", settling <= SETTLING_MAX, settling, max=SETTLING_MAX)
     y = gain / (1 + gain) * (1 - np.exp(-(1 + gain) * T))
@@ -130,8 +129,9 @@ def test_sweep_report_monte_carlo_adds_mean_and_std():
     outcomes = tuple(_ran(i, k) for i, k in enumerate(GAINS))
     text = render_sweep_markdown(_sweep(outcomes, tuple((k,) for k in GAINS), "monte_carlo"), {})
     rows = {row[0]: row[1:] for row in _table_rows(text, "Metrics")}
-    rise = np.log(9.0) / (1 + gains)
-    assert rows["`rise_time` (s)"][-2:] == [f"{rise.mean():.4g}", f"{rise.std(ddof=1):.4g}"]
+    settling = np.log(50.0) / (1 + gains)
+    assert rows["`settling_time` (s)"][-2:] == [f"{settling.mean():.4g}",
+                                                f"{settling.std(ddof=1):.4g}"]
 
 
 def test_sweep_report_failures_worst_first(report):
@@ -161,8 +161,7 @@ def test_sweep_report_figures_exist_and_are_linked(report):
     text, folder = report
     # delay_margin_s is undefined everywhere: no figure, and the report says so.
     expected = ["responses", *(f"{kind}_{metric}" for kind in ("histogram", "parameters")
-                               for metric in ("rise_time", "settling_time",
-                                              "steady_state_value", "phase_margin_deg"))]
+                               for metric in ("settling_time", "phase_margin_deg"))]
     assert sorted(p.stem for p in (folder / "figures").iterdir()) == sorted(expected)
     for stem in expected:
         file = folder / "figures" / f"{stem}.png"
