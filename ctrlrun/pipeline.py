@@ -26,6 +26,7 @@ from ctrlrun.analysis.state_space import lyapunov_document, structure_document
 from ctrlrun.checks import evaluate_checks
 from ctrlrun.compile import Pipeline, compile_experiment, simulate_pipeline
 from ctrlrun.controllers import (
+    ComputedTorqueController,
     Controller,
     MpcController,
     NmpcController,
@@ -405,7 +406,7 @@ def _controller_rows(pipeline: Pipeline) -> tuple[tuple[str, str], ...]:
         rows += design_rows(controller)
     if isinstance(controller, MpcController):
         rows += _mpc_rows(pipeline, controller)
-    if isinstance(controller, NmpcController):
+    if isinstance(controller, NmpcController | ComputedTorqueController):
         rows += controller.rows()
     return tuple(rows)
 

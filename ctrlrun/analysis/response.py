@@ -11,7 +11,8 @@ import numpy as np
 from ctrlrun.analysis.stepinfo import control_effort, error_integrals, step_info
 from ctrlrun.spec import signals as signal_spec
 
-__all__ = ["ResponseMetrics", "output_metrics", "response_metrics", "setpoint_step_window"]
+__all__ = ["ResponseMetrics", "output_metrics", "response_metrics", "setpoint_step_window",
+           "tracking_errors"]
 
 _STEP_METRICS = ("rise_time", "settling_time", "overshoot_percent", "undershoot_percent",
                  "peak", "peak_time")
@@ -154,11 +155,15 @@ def output_metrics(
     """
     n_outputs, n_inputs = y.shape[0], u.shape[0]
     t_end = float(t[-1])
+    tracking = tracking_errors(r, y, reference)
     if n_outputs == 1 and n_inputs == 1:
-        return response_metrics(t, r[0], y[0], u[0], closed_loop_stable=closed_loop_stable,
-                                step_window=setpoint_step_window(reference, disturbances, t_end),
-                                y_before_sample=_row(y_before_sample, 0))
-    values: dict[str, float | None] = {}
+        single = response_metrics(t, r[0], y[0], u[0], closed_loop_stable=closed_loop_stable,
+                                  step_window=setpoint_step_window(reference, disturbances,
+                                                                   t_end),
+                                  y_before_sample=_row(y_before_sample, 0))
+        single.values.update(tracking)
+        return single
+    values: dict[str, float | None] = dict(tracking)
     notes: list[str] = []
     for k in range(n_outputs):
         r_k = r[k] if k < r.shape[0] else np.zeros_like(t)
@@ -174,6 +179,23 @@ def output_metrics(
         effort = dict(zip(_CONTROL_METRICS, control_effort(t, u[k]), strict=True))
         values.update({prefix + name: _finite(value) for name, value in effort.items()})
     return ResponseMetrics(values, None, tuple(notes))
+
+
+def tracking_errors(r: np.ndarray, y: np.ndarray, reference: Sequence[object]
+                    ) -> dict[str, float | None]:
+    """``tracking_error_rms`` and ``tracking_error_max`` of e = r − y (rad for a joint) on
+    every sample of the run, per channel (``y1.tracking_error_rms``… with several outputs);
+    only with a ``kind: trajectory`` reference, where following the path is the point."""
+    if not any(isinstance(s, signal_spec.Trajectory) for s in reference):
+        return {}
+    n_outputs = y.shape[0]
+    values: dict[str, float | None] = {}
+    for k in range(n_outputs):
+        error = (r[k] if k < r.shape[0] else 0.0) - y[k]
+        prefix = f"y{k + 1}." if n_outputs > 1 else ""
+        values[prefix + "tracking_error_rms"] = _finite(np.sqrt(np.mean(error**2)))
+        values[prefix + "tracking_error_max"] = _finite(np.max(np.abs(error)))
+    return values
 
 
 def setpoint_step_window(reference: Sequence[object], disturbances: Sequence[object],

@@ -8,7 +8,9 @@ Every controller offers ``sample_time`` (s), ``n_states``, ``internal_names``,
 
 A controller with ``measures_state`` reads the plant's state as well: its measurement
 is [y; x] (outputs with noise, then the true plant state), and its linear law maps
-[y; x] to u, in deviations from its operating point.
+[y; x] to u, in deviations from its operating point. One with
+``reads_reference_derivatives`` (optional, default False) gets the reference rows
+[r; ṙ; r̈] (velocity and acceleration feed-forward, exact for ``kind: trajectory``).
 """
 
 from __future__ import annotations
@@ -18,6 +20,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ctrlrun.controllers.computed_torque import (
+    ComputedTorqueController,
+    computed_torque_controller,
+)
 from ctrlrun.controllers.mpc import MpcController, mpc_controller
 from ctrlrun.controllers.nmpc import NmpcController, nmpc_controller
 from ctrlrun.controllers.open_loop import OpenLoopController
@@ -28,7 +34,8 @@ from ctrlrun.plants.nonlinear_model import NonlinearModel
 from ctrlrun.sim.ops import Ops
 from ctrlrun.spec import controllers as spec
 
-__all__ = ["Controller", "MpcController", "NmpcController", "OpenLoopController", "PidController",
+__all__ = ["ComputedTorqueController", "Controller", "MpcController", "NmpcController",
+           "OpenLoopController", "PidController",
            "StateFeedbackController", "build_controller", "proportional_controller"]
 
 
@@ -72,6 +79,8 @@ def build_controller(controller: spec.Controller, sample_time: float, plant: Lin
         return nmpc_controller(controller, model, sample_time, preview, model_steps)
     if isinstance(controller, spec.Pid):
         return pid_controller(controller, sample_time)
+    if isinstance(controller, spec.ComputedTorque) and model is not None:
+        return computed_torque_controller(controller, plant, model, sample_time)
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)
     return OpenLoopController(sample_time, plant.n_inputs, plant.n_outputs)

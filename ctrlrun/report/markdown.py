@@ -41,6 +41,8 @@ METRIC_DEFINITIONS: dict[str, str] = {
     "iae": "∫ |e| dt, integral of the absolute error e = r − y",
     "ise": "∫ e² dt, integral of the squared error",
     "itae": "∫ t·|e| dt, integral of time-weighted absolute error",
+    "tracking_error_rms": "√(mean of e²) over every sample of the run, e = r − y",
+    "tracking_error_max": "largest |e| = |r − y| over the run",
     "max_abs_control": "largest |u| over the run",
     "control_energy": "∫ u² dt",
     "gain_margin": "factor the loop gain may grow by before instability, at the phase "

@@ -149,6 +149,8 @@ def simulate(
         A state, output or input became non-finite or exceeded ``divergence_limit``.
     """
     substeps = max(1, round(controller.sample_time / plant.h))
+    if getattr(controller, "reads_reference_derivatives", False):
+        signals = signals.with_derivatives()
     layout = _Layout(substeps, plant.n_outputs, plant.n_inputs, plant.n_states,
                      len(controller.internal_names), signals.r.shape[0])
     n_samples = signals.t.size

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from ctrlrun.sim.trajectory import trajectory_values
 from ctrlrun.spec import signals as spec
 
 __all__ = ["SampledSignals", "evaluate", "reference_preview", "sample_signals"]
@@ -15,7 +17,11 @@ __all__ = ["SampledSignals", "evaluate", "reference_preview", "sample_signals"]
 
 @dataclass(frozen=True)
 class SampledSignals:
-    """Exogenous signals on the grid ``t`` (s), one row per channel."""
+    """Exogenous signals on the grid ``t`` (s), one row per channel.
+
+    ``r_derivatives`` holds ṙ then r̈ (2 × the reference rows): exact for ``kind:
+    trajectory`` references, zero from every other signal (None: not sampled).
+    """
 
     t: np.ndarray
     r: np.ndarray
@@ -23,6 +29,16 @@ class SampledSignals:
     d_out: np.ndarray
     noise: np.ndarray
     r_before: np.ndarray
+    r_derivatives: np.ndarray | None = None
+
+    def with_derivatives(self) -> SampledSignals:
+        """The signals a controller with feed-forward reads: r rows [r; ṙ; r̈]."""
+        if self.r_derivatives is None:
+            raise ValueError("the reference derivatives were not sampled")
+        rows = self.r.shape[0]
+        return dataclasses.replace(
+            self, r=np.vstack([self.r, self.r_derivatives]),
+            r_before=np.concatenate([self.r_before, np.zeros(2 * rows)]), r_derivatives=None)
 
 
 def evaluate(signal: object, t: np.ndarray) -> np.ndarray:
@@ -30,6 +46,8 @@ def evaluate(signal: object, t: np.ndarray) -> np.ndarray:
     eps = 1e-9 * max(1.0, float(np.max(np.abs(t))) if t.size else 1.0)
     if isinstance(signal, spec.Table):
         return _table(signal, t)
+    if isinstance(signal, spec.Trajectory):
+        return trajectory_values(signal, t)[0]
     started = t >= signal.at - eps
     since = np.where(started, t - signal.at, 0.0)
     if isinstance(signal, spec.Step):
@@ -68,6 +86,17 @@ def _total(signals: Sequence[object], t: np.ndarray, channels: int) -> np.ndarra
     return total
 
 
+def _derivatives(reference: Sequence[object], t: np.ndarray, channels: int) -> np.ndarray:
+    """ṙ then r̈ per channel (2·channels rows): the trajectories' exact derivatives."""
+    total = np.zeros((2 * channels, t.size))
+    for signal in reference:
+        if isinstance(signal, spec.Trajectory):
+            values = trajectory_values(signal, t)
+            total[signal.channel - 1] += values[1]
+            total[channels + signal.channel - 1] += values[2]
+    return total
+
+
 def reference_preview(reference: Sequence[object], channels: int
                       ) -> Callable[[np.ndarray], np.ndarray]:
     """The reference at any times t (s), one row per channel: a controller's preview."""
@@ -102,4 +131,5 @@ def sample_signals(
         d_out=_total([d for d in disturbances if d.enters == "output"], t, n_outputs),
         noise=measurement,
         r_before=_total(reference, np.array([-sample_time]), rows)[:, 0],
+        r_derivatives=_derivatives(reference, t, rows),
     )

@@ -719,5 +719,7 @@ def check_nmpc_sizes(controller: Nmpc, n_states: int, n_inputs: int) -> None:
         _expect_length("controller.constraints.x.max", bounds.max, n_states, "one per state")
 
 
-Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc,
+from ctrlrun.spec.computed_torque import ComputedTorque  # noqa: E402  (a family's own module)
+
+Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc | ComputedTorque,
                        Field(discriminator="kind")]

@@ -18,6 +18,7 @@ from ctrlrun.spec.budget import (
     memory_limit_bytes,
     run_size,
 )
+from ctrlrun.spec.computed_torque import ComputedTorque, check_computed_torque
 from ctrlrun.spec.controllers import (
     Controller,
     Lqr,
@@ -45,7 +46,7 @@ from ctrlrun.spec.plants import (
     ZpkPlant,
     sample_time_of,
 )
-from ctrlrun.spec.signals import Disturbance, Noise, Signal, Step
+from ctrlrun.spec.signals import Disturbance, Noise, Reference, Step
 
 __all__ = [
     "CHANNEL_METRIC_PATTERN",
@@ -92,10 +93,12 @@ STABILITY_CHECKS = ("closed_loop_stable", "routh_stable", "controllable", "obser
 MPC_METRICS = ("solve_time_median_ms", "solve_time_p95_ms", "solve_time_max_ms",
                "infeasible_steps")
 MPC_KINDS = ("mpc", "nmpc")
-CHECK_METRICS = STEP_METRICS + MARGIN_METRICS + STABILITY_CHECKS + MPC_METRICS
+#: |r − y| over the whole run (RMS and largest), with a ``kind: trajectory`` reference.
+TRACKING_METRICS = ("tracking_error_rms", "tracking_error_max")
+CHECK_METRICS = STEP_METRICS + MARGIN_METRICS + STABILITY_CHECKS + MPC_METRICS + TRACKING_METRICS
 # Metrics of the control signal; the other step metrics belong to an output.
 CONTROL_METRICS = ("max_abs_control", "control_energy")
-_OUTPUT_METRICS = tuple(m for m in STEP_METRICS if m not in CONTROL_METRICS)
+_OUTPUT_METRICS = (*(m for m in STEP_METRICS if m not in CONTROL_METRICS), *TRACKING_METRICS)
 #: With several outputs (inputs) the step metrics are per channel: y2.rise_time, u1.control_energy.
 CHANNEL_METRIC_PATTERN = (rf"^(y[1-9][0-9]*\.({'|'.join(_OUTPUT_METRICS)})"
                           rf"|u[1-9][0-9]*\.({'|'.join(CONTROL_METRICS)}))$")
@@ -183,7 +186,7 @@ def _check_channel(metric: str, n_inputs: int, n_outputs: int, path: str) -> Non
     signal, _, name = metric.partition(".")
     size = {"y": n_outputs, "u": n_inputs}.get(signal[:1], 0) if name else 0
     if not name:
-        if metric in STEP_METRICS and n_outputs > 1 and metric not in CONTROL_METRICS:
+        if metric in _OUTPUT_METRICS and n_outputs > 1:
             raise field_error(path, f"expected a per-output name (y1.{metric} … "
                                     f"y{n_outputs}.{metric}), got {metric!r}")
         if metric in CONTROL_METRICS and n_inputs > 1:
@@ -261,7 +264,7 @@ class Experiment(StrictModel):
     description: str = ""
     plant: Plant
     controller: Controller
-    reference: list[Signal] = [Step(kind="step")]
+    reference: list[Reference] = [Step(kind="step")]
     disturbances: list[Disturbance] = []
     noise: list[Noise] = []
     simulation: Simulation
@@ -307,6 +310,8 @@ class Experiment(StrictModel):
             )
         if isinstance(self.controller, Nmpc):
             self._check_nmpc()
+        if isinstance(self.controller, ComputedTorque):
+            check_computed_torque(self.plant)
         if not isinstance(self.plant, NonlinearPlant | NonlinearLibraryPlant):
             self._check_linear_simulation()
         if isinstance(self.controller, Lqr | StateFeedback | Mpc):

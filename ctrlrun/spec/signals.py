@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import Field, create_model, model_validator
 
 from ctrlrun.spec.base import Finite, NonNegative, Positive, StrictModel, field_error
+from ctrlrun.spec.trajectory import Trajectory
 
 __all__ = [
     "Disturbance",
@@ -14,11 +15,13 @@ __all__ = [
     "Noise",
     "Pulse",
     "Ramp",
+    "Reference",
     "Signal",
     "Sine",
     "Square",
     "Step",
     "Table",
+    "Trajectory",
 ]
 
 
@@ -109,6 +112,13 @@ _SIGNAL_KINDS = (Step, Ramp, Sine, Square, Pulse, Table)
 
 Signal = Annotated[
     Step | Ramp | Sine | Square | Pulse | Table,
+    Field(discriminator="kind"),
+]
+
+
+#: What a reference channel may follow: any signal, or a trajectory (with its derivatives).
+Reference = Annotated[
+    Step | Ramp | Sine | Square | Pulse | Table | Trajectory,
     Field(discriminator="kind"),
 ]
 

@@ -73,8 +73,8 @@ CASES = [
      "itae, max_abs_control, control_energy, gain_margin, gain_margin_db, phase_margin_deg, "
      "delay_margin_s, sensitivity_peak, closed_loop_stable, routh_stable, controllable, "
      "observable, lyapunov_stable, solve_time_median_ms, solve_time_p95_ms, solve_time_max_ms, "
-     "infeasible_steps (per channel with several outputs or inputs: "
-     "y<k>.<metric>, u<k>.<metric>), got string 'overshoot' "
+     "infeasible_steps, tracking_error_rms, tracking_error_max (per channel with several "
+     "outputs or inputs: y<k>.<metric>, u<k>.<metric>), got string 'overshoot' "
      "(did you mean 'overshoot_percent'?)"),
     ("version", {1: "version: 2"}, "1:1: version: expected one of 1, got 2"),
     ("output_limits_order", {11: "  sample_time: 0.01\n  output_limits: [5, 1]"},
