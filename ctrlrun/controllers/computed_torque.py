@@ -99,7 +99,7 @@ class ComputedTorqueController:
             np.array(self.x_eq), np.zeros(_JOINTS), compiled.p, 0.0))
         gains = np.hstack([np.diag(self.kp), np.diag(self.kd)])
         law = tau_x - tau_v @ gains
-        return (np.zeros((0, 0)), np.zeros((0, 3 * _JOINTS)), np.zeros((_JOINTS, 0)),
+        return (np.zeros((0, 0)), np.zeros((0, _JOINTS + len(_STATES))), np.zeros((_JOINTS, 0)),
                 np.hstack([np.zeros((_JOINTS, _JOINTS)), law]))
 
 

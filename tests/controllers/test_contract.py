@@ -5,21 +5,26 @@ import math
 import numpy as np
 import pytest
 
-from ctrlrun.controllers import OpenLoopController, PidController
+from ctrlrun.controllers import ComputedTorqueController, OpenLoopController, PidController
 from ctrlrun.controllers.mpc import mpc_controller
 from ctrlrun.controllers.relay import RelayController
 from ctrlrun.controllers.state_feedback import state_feedback_controller
 from ctrlrun.plants.discretize import discretize
 from ctrlrun.plants.linear import from_transfer_function
+from ctrlrun.plants.nonlinear import SampledNonlinearPlant
+from ctrlrun.plants.nonlinear_library import library_model
 from ctrlrun.sim.engine import simulate
 from ctrlrun.sim.ops import NUMPY
 from ctrlrun.sim.signals import SampledSignals
 from ctrlrun.spec.controllers import Kalman, Lqr, Luenberger, Mpc, MpcConstraints, StateFeedback
+from ctrlrun.spec.plants import TwoLinkArm
 
 # The state-feedback families are designed on the contract's plant 1/(s² + s + 1) without
 # its dead time (the realisation has 2 states).
 _DESIGN_PLANT = from_transfer_function([1.0], [1.0, 1.0, 1.0])
 _N_PLANT_STATES = 2
+# A family whose law is of one plant keeps the contract on that plant (the two-link arm).
+_ARM = library_model(TwoLinkArm(kind="library", model="two_link_arm"))
 
 FAMILIES = {
     "pid": PidController(2.0, 1.0, 0.3, 1.0, 0.0, 0.02, -3.0, 3.0, "clamping", 1.0, 0.02),
@@ -42,7 +47,12 @@ FAMILIES = {
     "mpc-constrained-offset-free": mpc_controller(
         Mpc(kind="mpc", horizon=10, Q=[1.0, 1.0], R=[1.0], offset_free=True,
             constraints=MpcConstraints(u=[-1.0, 1.0], du=[-0.5, 0.5])), _DESIGN_PLANT, 0.02),
+    "computed_torque": ComputedTorqueController((100.0, 100.0), (20.0, 20.0), _ARM.params, (),
+                                                _ARM.x_eq, 0.02),
 }
+# (sampled plant, x0, inputs, outputs, states) of the families not on the SISO plant.
+_OWN_PLANTS = {ComputedTorqueController: (SampledNonlinearPlant(_ARM.dynamics(), 0.005),
+                                          np.array(_ARM.x0), 2, 2, 4)}
 
 
 @pytest.fixture(params=list(FAMILIES), ids=list(FAMILIES))
@@ -50,24 +60,41 @@ def controller(request):
     return FAMILIES[request.param]
 
 
-def _signals(n: int, dt: float) -> SampledSignals:
+def _loop(controller) -> tuple:
+    """(sampled plant, x0, inputs, outputs, states) the contract runs ``controller`` on."""
+    plant = from_transfer_function([1.0], [1.0, 1.0, 1.0], 0.03)
+    siso = (discretize(plant, 0.005), plant.x0, 1, 1, _N_PLANT_STATES)
+    return _OWN_PLANTS.get(type(controller), siso)
+
+
+def _signals(n: int, dt: float, n_inputs: int = 1, n_outputs: int = 1) -> SampledSignals:
     t = np.arange(n) * dt
-    return SampledSignals(t=t, r=np.ones((1, n)), d_in=np.zeros((1, n)),
-                          d_out=np.zeros((1, n)), noise=np.zeros((1, n)), r_before=np.zeros(1))
+    return SampledSignals(t=t, r=np.ones((n_outputs, n)), d_in=np.zeros((n_inputs, n)),
+                          d_out=np.zeros((n_outputs, n)), noise=np.zeros((n_outputs, n)),
+                          r_before=np.zeros(n_outputs),
+                          r_derivatives=np.zeros((2 * n_outputs, n)))
 
 
 def _measurement_size(controller) -> int:
     """y, or [y; x] for a controller that reads the plant state."""
-    return 1 + (_N_PLANT_STATES if controller.measures_state else 0)
+    _, _, _, n_outputs, n_states = _loop(controller)
+    return n_outputs + (n_states if controller.measures_state else 0)
+
+
+def _reference_size(controller) -> int:
+    """r, or [r; ṙ; r̈] for a controller with feed-forward."""
+    n_outputs = _loop(controller)[3]
+    return n_outputs * (3 if getattr(controller, "reads_reference_derivatives", False) else 1)
 
 
 def test_contract_step_shapes(controller):
     measured = np.zeros(_measurement_size(controller))
-    z0 = controller.initial_state(np.zeros(1), measured)
+    references = _reference_size(controller)
+    z0 = controller.initial_state(np.zeros(references), measured)
     assert z0.shape == (controller.n_states,)
-    z1, u, internals = controller.step(z0, np.ones(1), measured, NUMPY)
+    z1, u, internals = controller.step(z0, np.ones(references), measured, NUMPY)
     assert np.shape(z1) == (controller.n_states,)
-    assert np.shape(u) == (1,)
+    assert np.shape(u) == (_loop(controller)[2],)
     assert np.shape(internals) == (len(controller.internal_names),)
     for name in controller.parameters:
         assert isinstance(getattr(controller, name), float)
@@ -75,18 +102,18 @@ def test_contract_step_shapes(controller):
 
 def test_contract_compiled_and_python_paths_agree(controller):
     # Reference: the same controller stepped from Python with NumPy (general path).
-    plant = from_transfer_function([1.0], [1.0, 1.0, 1.0], 0.03)
-    sampled, signals = discretize(plant, 0.005), _signals(1200, 0.005)
+    sampled, x0, n_inputs, n_outputs, _ = _loop(controller)
+    signals = _signals(1200, 0.005, n_inputs, n_outputs)
     if not controller.traceable:
         # A family that calls a solver runs the Python loop, whatever is asked; twice the
         # same run gives the same loop (its mutable solver state is reset by initial_state).
-        first = simulate(sampled, plant.x0, controller, signals, backend="auto")
-        again = simulate(sampled, plant.x0, controller, signals, backend="auto")
+        first = simulate(sampled, x0, controller, signals, backend="auto")
+        again = simulate(sampled, x0, controller, signals, backend="auto")
         assert first.backend == again.backend == "python"
         np.testing.assert_allclose(first.u, again.u, rtol=0, atol=1e-12)
         return
-    compiled = simulate(sampled, plant.x0, controller, signals, backend="compiled")
-    python = simulate(sampled, plant.x0, controller, signals, backend="python")
+    compiled = simulate(sampled, x0, controller, signals, backend="compiled")
+    python = simulate(sampled, x0, controller, signals, backend="python")
     np.testing.assert_allclose(compiled.y, python.y, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(compiled.u, python.u, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(compiled.internals, python.internals, rtol=1e-10, atol=1e-12)
@@ -98,9 +125,9 @@ def test_contract_linear_law_has_consistent_sizes(controller):
     except TypeError:
         assert isinstance(controller, RelayController)  # analysed by describing function
         return
-    n, size = A.shape[0], _measurement_size(controller)
+    n, size, n_inputs = A.shape[0], _measurement_size(controller), _loop(controller)[2]
     assert B.shape == (n, size)
-    assert C.shape == (1, n)
-    assert D.shape == (1, size)
+    assert C.shape == (n_inputs, n)
+    assert D.shape == (n_inputs, size)
     assert all(math.isfinite(v) for v in np.concatenate([A.ravel(), B.ravel(), C.ravel(),
                                                         D.ravel()]))
