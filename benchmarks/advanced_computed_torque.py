@@ -14,6 +14,7 @@ benchmarks/advanced_computed_torque.py
 
 from __future__ import annotations
 
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +44,7 @@ def _quintic(points: tuple[tuple[float, float], ...], t: float) -> tuple[float, 
     """q, q̇, q̈ of the rest-to-rest quintic q_a + Δq·(10τ³ − 15τ⁴ + 6τ⁵) at t (s)."""
     if t < points[0][0]:
         return points[0][1], 0.0, 0.0
-    for (ta, qa), (tb, qb) in zip(points, points[1:], strict=False):
+    for (ta, qa), (tb, qb) in pairwise(points):
         if ta <= t < tb:
             T, dq = tb - ta, qb - qa
             s = (t - ta) / T
