@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from pydantic import Field, create_model
+from pydantic.fields import FieldInfo
 
 from ctrlrun.spec.base import Positive, StrictModel, field_error
 from ctrlrun.spec.plants import TwoLinkArm, TwoLinkArmParams
@@ -22,10 +23,18 @@ _JOINTS = 2
 _Gains = Annotated[list[Positive], Field(min_length=_JOINTS, max_length=_JOINTS,
                                          description="one gain per joint [joint 1, joint 2]")]
 
+
+
+def _optional(info: FieldInfo) -> object:
+    """A field's type with its constraints (Positive…), or None."""
+    kept = Annotated[(info.annotation, *info.metadata)] if info.metadata else info.annotation
+    return kept | None
+
+
 #: The arm's parameters, every one optional: those given replace the plant's in the model.
 ArmModelParams = create_model(
     "ArmModelParams", __base__=StrictModel,
-    **{name: (info.annotation | None, Field(None, description=info.description))
+    **{name: (_optional(info), Field(None, description=info.description))
        for name, info in TwoLinkArmParams.model_fields.items()},
 )
 

@@ -204,8 +204,11 @@ def test_computed_torque_and_python_paths_agree_on_the_arm():
      "{kind: computed_torque, kp: [1, 1], kd: [1, 1], model_params: {m3: 1}}",
      "controller.model_params.m3: unknown field 'm3'; expected one of: I1, I2, g, l1, l2, "
      "lc1, lc2, m1, m2"),
+    ("{kind: library, model: two_link_arm}",
+     "{kind: computed_torque, kp: [1, 1], kd: [1, 1], model_params: {m2: -1}}",
+     "4:76: controller.model_params.m2: expected a value greater than 0, got -1"),
     ("{kind: library, model: two_link_arm}", "{kind: computed_torque, kp: [1], kd: [1, 1]}",
-     "controller.kp: "),
+     "4:37: controller.kp: expected at least 2 items, got a list of 1"),
 ])
 def test_computed_torque_spec_errors_name_the_field(plant, controller, expected):
     text = (f"version: 1\nname: arm\nplant: {plant}\ncontroller: {controller}\n"
