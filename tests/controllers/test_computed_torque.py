@@ -15,6 +15,7 @@ from scipy.optimize import fsolve
 
 from ctrlrun.compile import compile_experiment, simulate_pipeline
 from ctrlrun.errors import SpecError
+from ctrlrun.pipeline import run
 from ctrlrun.plants.nonlinear_library import arm_terms
 from ctrlrun.sim.ops import NUMPY
 from ctrlrun.sim.trajectory import quintic_coefficients, trajectory_values
@@ -225,11 +226,14 @@ def test_trajectory_spec_refuses_both_grammars_and_unordered_times():
         Trajectory(kind="trajectory", waypoints=[[0, 0], [1, 1], [1, 2]])
 
 
-def test_tracking_metrics_are_per_joint_with_a_trajectory():
-    # Reference: RMS and max of r − y computed here from the run's own rows.
-    experiment = loads(_arm(_ct(0.002), _PATH, duration=0.5, dt=0.002))
-    from ctrlrun.pipeline import run
+_TABLE = ("  - {kind: trajectory, channel: 1, table: [[0, 0], [0.2, 0.1], [0.5, 0.3]]}\n"
+          "  - {kind: trajectory, channel: 2, table: [[0, 0], [0.3, -0.2], [0.5, 0.0]]}\n")
 
+
+@pytest.mark.parametrize("path", [_PATH, _TABLE], ids=["waypoints", "table"])
+def test_tracking_metrics_are_per_joint_with_a_trajectory(path):
+    # Reference: RMS and max of r − y computed here from the run's own rows.
+    experiment = loads(_arm(_ct(0.002), path, duration=0.5, dt=0.002))
     result = run(experiment)
     pipeline = compile_experiment(experiment)
     error = pipeline.signals.r - simulate_pipeline(pipeline).y
