@@ -79,7 +79,9 @@ def build_controller(controller: spec.Controller, sample_time: float, plant: Lin
         return nmpc_controller(controller, model, sample_time, preview, model_steps)
     if isinstance(controller, spec.Pid):
         return pid_controller(controller, sample_time)
-    if isinstance(controller, spec.ComputedTorque) and model is not None:
+    if isinstance(controller, spec.ComputedTorque):
+        if model is None:
+            raise TypeError("computed_torque needs the arm's nonlinear model")
         return computed_torque_controller(controller, plant, model, sample_time)
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)

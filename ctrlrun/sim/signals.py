@@ -20,7 +20,7 @@ class SampledSignals:
     """Exogenous signals on the grid ``t`` (s), one row per channel.
 
     ``r_derivatives`` holds ṙ then r̈ (2 × the reference rows): exact for ``kind:
-    trajectory`` references, zero from every other signal (None: not sampled).
+    trajectory`` references, zero from every other signal (None: no trajectory, all zero).
     """
 
     t: np.ndarray
@@ -33,11 +33,11 @@ class SampledSignals:
 
     def with_derivatives(self) -> SampledSignals:
         """The signals a controller with feed-forward reads: r rows [r; ṙ; r̈]."""
-        if self.r_derivatives is None:
-            raise ValueError("the reference derivatives were not sampled")
         rows = self.r.shape[0]
+        derivatives = (np.zeros((2 * rows, self.t.size)) if self.r_derivatives is None
+                       else self.r_derivatives)
         return dataclasses.replace(
-            self, r=np.vstack([self.r, self.r_derivatives]),
+            self, r=np.vstack([self.r, derivatives]),
             r_before=np.concatenate([self.r_before, np.zeros(2 * rows)]), r_derivatives=None)
 
 
@@ -86,8 +86,12 @@ def _total(signals: Sequence[object], t: np.ndarray, channels: int) -> np.ndarra
     return total
 
 
-def _derivatives(reference: Sequence[object], t: np.ndarray, channels: int) -> np.ndarray:
-    """ṙ then r̈ per channel (2·channels rows): the trajectories' exact derivatives."""
+def _derivatives(reference: Sequence[object], t: np.ndarray, channels: int
+                 ) -> np.ndarray | None:
+    """ṙ then r̈ per channel (2·channels rows): the trajectories' exact derivatives; None
+    without a trajectory (no memory spent on zeros)."""
+    if not any(isinstance(signal, spec.Trajectory) for signal in reference):
+        return None
     total = np.zeros((2 * channels, t.size))
     for signal in reference:
         if isinstance(signal, spec.Trajectory):

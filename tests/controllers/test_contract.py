@@ -71,8 +71,7 @@ def _signals(n: int, dt: float, n_inputs: int = 1, n_outputs: int = 1) -> Sample
     t = np.arange(n) * dt
     return SampledSignals(t=t, r=np.ones((n_outputs, n)), d_in=np.zeros((n_inputs, n)),
                           d_out=np.zeros((n_outputs, n)), noise=np.zeros((n_outputs, n)),
-                          r_before=np.zeros(n_outputs),
-                          r_derivatives=np.zeros((2 * n_outputs, n)))
+                          r_before=np.zeros(n_outputs))
 
 
 def _measurement_size(controller) -> int:
