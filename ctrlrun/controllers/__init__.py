@@ -8,7 +8,9 @@ Every controller offers ``sample_time`` (s), ``n_states``, ``internal_names``,
 
 A controller with ``measures_state`` reads the plant's state as well: its measurement
 is [y; x] (outputs with noise, then the true plant state), and its linear law maps
-[y; x] to u, in deviations from its operating point.
+[y; x] to u, in deviations from its operating point. One with
+``reads_reference_derivatives`` (optional, default False) gets the reference rows
+[r; ṙ; r̈] (velocity and acceleration feed-forward, exact for ``kind: trajectory``).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ctrlrun.controllers.computed_torque import ComputedTorqueController, computed_torque_controller
 from ctrlrun.controllers.gain_schedule import (
     GainScheduleController,
     gain_schedule_controller,
@@ -34,9 +37,9 @@ from ctrlrun.sim.ops import Ops
 from ctrlrun.spec import controllers as spec
 from ctrlrun.spec.gain_schedule import GainSchedule as GainScheduleSpec
 
-__all__ = ["Controller", "GainScheduleController", "MpcController", "NmpcController",
-           "OpenLoopController", "PidController", "StateFeedbackController", "build_controller",
-           "proportional_controller"]
+__all__ = ["ComputedTorqueController", "Controller", "GainScheduleController", "MpcController",
+           "NmpcController", "OpenLoopController", "PidController", "StateFeedbackController",
+           "build_controller", "proportional_controller"]
 
 
 class Controller(Protocol):
@@ -82,6 +85,10 @@ def build_controller(controller: spec.Controller, sample_time: float, plant: Lin
     if isinstance(controller, GainScheduleSpec):
         return gain_schedule_controller(controller, sample_time,
                                         *schedule_source(controller, plant, model, reference))
+    if isinstance(controller, spec.ComputedTorque):
+        if model is None:
+            raise TypeError("computed_torque needs the arm's nonlinear model")
+        return computed_torque_controller(controller, plant, model, sample_time)
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)
     return OpenLoopController(sample_time, plant.n_inputs, plant.n_outputs)

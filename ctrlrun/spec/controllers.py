@@ -719,7 +719,9 @@ def check_nmpc_sizes(controller: Nmpc, n_states: int, n_inputs: int) -> None:
         _expect_length("controller.constraints.x.max", bounds.max, n_states, "one per state")
 
 
-from ctrlrun.spec.gain_schedule import GainSchedule  # noqa: E402 (it builds on Pid)
+from ctrlrun.spec.computed_torque import ComputedTorque  # noqa: E402  (families' own modules,
+from ctrlrun.spec.gain_schedule import GainSchedule  # noqa: E402  built on the models above)
 
-Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc | GainSchedule,
+Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc | GainSchedule
+                       | ComputedTorque,
                        Field(discriminator="kind")]
