@@ -226,6 +226,9 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, *,
              N: np.ndarray | None = None, discrete: bool) -> tuple[np.ndarray, np.ndarray]:
     """(K, P) of python-control's ``lqr`` (``dlqr``), checked to be stabilising.
 
+    SciPy's Riccati solvers, whether or not slycot is installed (for H∞ synthesis): the
+    same numbers everywhere, and their errors are the ones mapped below.
+
     Raises
     ------
     RiccatiError
@@ -240,7 +243,7 @@ def lqr_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray, *,
     arguments = (A, B, Q, R) if N is None else (A, B, Q, R, N)
     name = "dlqr" if discrete else "lqr"
     try:
-        K, P, poles = solve(*arguments)
+        K, P, poles = solve(*arguments, method="scipy")
     except (ValueError, np.linalg.LinAlgError) as error:
         raise RiccatiError(f"the {'discrete' if discrete else 'continuous'} Riccati equation "
                            f"of {name} has no stabilising solution: {error}",
@@ -351,7 +354,7 @@ def _kalman(observer: spec.Kalman, Phi: np.ndarray, C: np.ndarray) -> ObserverDe
     _require_observable(Phi, C, discrete=True, every_mode=False)
     Qn, Rn = weight_matrix(observer.Qn), weight_matrix(observer.Rn)
     try:
-        L, _, poles = control.dlqe(Phi, np.eye(Phi.shape[0]), C, Qn, Rn)
+        L, _, poles = control.dlqe(Phi, np.eye(Phi.shape[0]), C, Qn, Rn, method="scipy")
     except (ValueError, np.linalg.LinAlgError) as error:
         raise RiccatiError(f"the Kalman filter's Riccati equation has no stabilising "
                            f"solution: {error}", stage=_STAGE) from error
