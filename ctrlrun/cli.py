@@ -54,7 +54,7 @@ def _interrupt(signum: int, frame: object) -> None:
 
 def _guarded(action: Callable[[], int], debug: bool) -> int:
     """Run ``action``; map ctrlrun's errors to exit codes and one-line messages."""
-    from ctrlrun.errors import OutputError, RunError, SpecError
+    from ctrlrun.errors import OptionError, OutputError, RunError, SpecError
 
     try:
         return action()
@@ -62,7 +62,7 @@ def _guarded(action: Callable[[], int], debug: bool) -> int:
         for issue in error.issues:
             err.print(escape(str(issue)), soft_wrap=True)
         return EXIT_INVALID
-    except OutputError as error:
+    except (OutputError, OptionError) as error:
         err.print(escape(str(error)), soft_wrap=True)
         return EXIT_INVALID
     except RunError as error:

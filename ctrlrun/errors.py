@@ -1,7 +1,8 @@
 """The one error hierarchy of ctrlrun.
 
 ``SpecError`` means the experiment is invalid and ``OutputError`` that an output path
-holds data ctrlrun did not write (the CLI exits 2 for both); ``RunError`` means
+holds data ctrlrun did not write, ``OptionError`` that command-line options cannot be
+honoured (the CLI exits 2 for all three); ``RunError`` means
 a valid experiment could not be carried out (the CLI exits 3). Each numerical trouble
 has its own ``RunError`` subclass so callers can catch exactly what they handle.
 """
@@ -14,12 +15,14 @@ __all__ = [
     "CtrlrunError",
     "CtrlrunWarning",
     "DesignError",
+    "ExecutorError",
     "IdentificationError",
     "IllPosedLoopError",
     "InfeasibleError",
     "Issue",
     "NoStableTuningError",
     "NumericalRangeError",
+    "OptionError",
     "OutputError",
     "RiccatiError",
     "RunError",
@@ -94,6 +97,11 @@ class OutputError(CtrlrunError, ValueError):
     """
 
 
+class OptionError(CtrlrunError, ValueError):
+    """Command-line options that cannot be honoured as given (exit 2): two that exclude
+    each other, or one needing an optional extra that is not installed."""
+
+
 class RunError(CtrlrunError, RuntimeError):
     """A valid experiment failed while running; ``stage`` and time ``t`` (s) say where."""
 
@@ -127,6 +135,10 @@ class UnobservableError(UncontrollableError):
     uncontrollable — so catching ``UncontrollableError`` catches both. A run error, not a
     spec error: the file is well formed; its numbers admit no observer.
     """
+
+
+class ExecutorError(RunError):
+    """Where the runs were sent failed: a Dask scheduler unreachable, a worker died."""
 
 
 class DesignError(RunError):
