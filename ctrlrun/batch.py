@@ -3,8 +3,9 @@
 ``expand_paths`` turns files, folders and globs into the files to run; ``plan_batch``
 loads each (an invalid one becomes its row, never a stop) and, with ``resume``, takes
 the row of an experiment whose report folder already holds its current hash;
-``run_planned`` runs the rest, serially or in a local process pool, rows in input
-order. Each report folder is written by ``write_report`` (atomic, with its manifest).
+``run_planned`` runs the rest with an ``Executor`` (here, a local process pool or Dask),
+rows in input order whichever. Each report folder is written by ``write_report`` (atomic,
+with its manifest), in the worker that ran it.
 """
 
 from __future__ import annotations
@@ -105,9 +106,9 @@ def plan_batch(files: Sequence[str | IndexRow], out_dir: Path, resume: bool
     return entries, loaded
 
 
-def run_planned(entries: Sequence[Planned | IndexRow], out_dir: Path, workers: int,
+def run_planned(entries: Sequence[Planned | IndexRow], out_dir: Path, executor: Executor,
                 progress: Callable[..., None] | None = None) -> list[IndexRow]:
-    """Run every ``Planned`` entry (``workers`` processes; 1 runs here); rows in order."""
+    """Run every ``Planned`` entry with ``executor``; rows in input order."""
     rows: list[IndexRow | None] = [e if isinstance(e, IndexRow) else None for e in entries]
     todo = [(i, entry) for i, entry in enumerate(entries) if isinstance(entry, Planned)]
     total, done = len(todo), 0
@@ -120,16 +121,16 @@ def run_planned(entries: Sequence[Planned | IndexRow], out_dir: Path, workers: i
 
     if progress is not None:
         progress(0, total, f"0/{total} experiments")
+    # One experiment per task: each takes long enough, and its row arrives as it is done.
     run_tasks(functools.partial(run_entry, out_dir=out_dir), [entry for _, entry in todo],
-              Executor(workers),
-              lambda k, row: finished(todo[k][0], row))
+              executor, lambda k, row: finished(todo[k][0], row), chunk_size=1)
     return [row for row in rows if row is not None]
 
 
 def run_entry(entry: Planned, out_dir: Path) -> IndexRow:
     """Run one experiment as ``ctrlrun run`` would and write its report folder.
 
-    Runs in a worker process with ``--workers`` > 1, so every failure becomes the row
+    Runs in a worker process (pool or Dask), so every failure becomes the row
     (invalid: exit 2; run failed: exit 3, internal errors included).
     """
     from ctrlrun.pipeline import run

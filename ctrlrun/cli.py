@@ -40,6 +40,24 @@ ExperimentFiles = Annotated[
     typer.Argument(exists=True, dir_okay=False, readable=True, help="Experiment YAML file(s)."),
 ]
 Debug = Annotated[bool, typer.Option("--debug", help="Show tracebacks of internal errors.")]
+# Where many runs execute (``batch``; ``executors.choose_executor`` checks them): at most
+# one of the three; none means a local process pool of all cores.
+WorkersOption = Annotated[
+    int | None, typer.Option("--workers", min=1, show_default=False,
+                             help="Local worker processes (default: all cores; 1 runs them "
+                                  "one after another here).")
+]
+DaskOption = Annotated[
+    str | None, typer.Option("--dask", metavar="SCHEDULER_ADDRESS",
+                             help="Run on the Dask scheduler at this address (tcp://host:8786), "
+                                  "whose workers have ctrlrun and see these files; needs "
+                                  "ctrlrun[dask].")
+]
+DaskLocalOption = Annotated[
+    int | None, typer.Option("--dask-local", min=1, metavar="N",
+                             help="Run on a Dask LocalCluster of N single-threaded processes "
+                                  "on this machine, started for the run; needs ctrlrun[dask].")
+]
 
 
 def main() -> None:
@@ -166,10 +184,9 @@ def batch(
         Path, typer.Option("--out", file_okay=False,
                            help="Batch folder: DIR/<name>/ per experiment, index.md, index.json.")
     ] = Path("reports"),
-    workers: Annotated[
-        int, typer.Option("--workers", min=1,
-                          help="Local worker processes (default 1: one after another here).")
-    ] = 1,
+    workers: WorkersOption = None,
+    dask: DaskOption = None,
+    dask_local: DaskLocalOption = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="Skip experiments whose report holds their hash.")
     ] = False,
@@ -180,8 +197,10 @@ def batch(
 
     def action() -> int:
         from ctrlrun.batch import expand_paths, plan_batch, run_planned, worst_exit_code
+        from ctrlrun.executors import choose_executor
         from ctrlrun.report.index import check_index, write_index
 
+        executor = choose_executor(workers, dask, dask_local)
         check_index(out_dir)
         entries, loaded = plan_batch(expand_paths(paths), out_dir, resume)
         clash = _same_folder(loaded)
@@ -189,7 +208,7 @@ def batch(
             err.print(escape(clash), soft_wrap=True)
             return EXIT_INVALID
         with _ProgressBar("batch", quiet) as progress:
-            rows = run_planned(entries, out_dir, workers, progress)
+            rows = run_planned(entries, out_dir, executor, progress)
         for row in rows:
             if row.message:
                 err.print(escape(row.message if row.exit_code == EXIT_INVALID
@@ -198,8 +217,8 @@ def batch(
         if not quiet:
             counts = {status: sum(row.status == status for row in rows)
                       for status in dict.fromkeys(row.status for row in rows)}
-            out.print(escape(", ".join(f"{n} {status}" for status, n in counts.items())
-                             or "no experiments"))
+            out.print(escape((", ".join(f"{n} {status}" for status, n in counts.items())
+                              or "no experiments") + f" ({executor.label})"))
             out.print(f"index: {escape(str(index))}")
         return worst_exit_code(row.exit_code for row in rows)
 

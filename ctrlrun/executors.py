@@ -36,6 +36,10 @@ CONNECT_TIMEOUT = 10.0
 _CHUNKS_PER_WORKER = 4
 _MAX_CHUNK = 64
 
+# A LocalCluster's scheduler always serves HTTP (health, metrics; no dashboard here):
+# on loopback, at a free port, so it never clashes with another cluster's 8787.
+_LOOPBACK_HTTP = {"dashboard_address": "127.0.0.1:0"}
+
 
 @dataclass(frozen=True)
 class Executor:
@@ -205,7 +209,7 @@ def _dask_client(distributed: ModuleType, executor: Executor, count: int) -> Ite
     if executor.dask_local is not None:
         with distributed.LocalCluster(n_workers=min(executor.dask_local, count),
                                       threads_per_worker=1, processes=True, host="127.0.0.1",
-                                      dashboard_address=None,
+                                      dashboard_address=None, scheduler_kwargs=_LOOPBACK_HTTP,
                                       silence_logs=logging.ERROR) as cluster, \
                 distributed.Client(cluster) as client:
             yield client
