@@ -36,6 +36,10 @@ CONNECT_TIMEOUT = 10.0
 _CHUNKS_PER_WORKER = 4
 _MAX_CHUNK = 64
 
+# What the local pool's forkserver imports once for all its workers: what a run needs
+# (the run itself imports it lazily), beside the default, the main module.
+_PRELOAD = ("__main__", "ctrlrun.pipeline", "ctrlrun.report.writer")
+
 # A LocalCluster's scheduler always serves HTTP (health, metrics; no dashboard here):
 # on loopback, at a free port, so it never clashes with another cluster's 8787.
 _LOOPBACK_HTTP = {"dashboard_address": "127.0.0.1:0"}
@@ -140,6 +144,10 @@ def _run_pool(function: Callable[[T], R], tasks: Sequence[T], workers: int,
     # fork of this one with its progress-bar thread (which may deadlock).
     methods = multiprocessing.get_all_start_methods()
     context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if context.get_start_method() == "forkserver":
+        # Workers fork from one server that has imported what runs need, instead of each
+        # importing it again; it takes effect when the server starts (this process's first pool).
+        context.set_forkserver_preload(list(_PRELOAD))
     pool = ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=context)
     try:
         futures = {pool.submit(_run_chunk, function, [tasks[i] for i in chunk]): chunk
