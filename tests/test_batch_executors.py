@@ -32,13 +32,19 @@ ROOT = Path(__file__).parent.parent
 
 
 @pytest.fixture(scope="module")
-def scheduler():
-    """The address of a 2-worker Dask LocalCluster on 127.0.0.1, for the module."""
+def cluster():
+    """A 2-worker Dask LocalCluster on 127.0.0.1, for the module."""
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address=None,
                                   scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-                                  silence_logs=logging.ERROR) as cluster:
-        yield cluster.scheduler_address
+                                  silence_logs=logging.ERROR) as local_cluster:
+        yield local_cluster
+
+
+@pytest.fixture(scope="module")
+def scheduler(cluster):
+    """The address of the module's cluster."""
+    return cluster.scheduler_address
 
 
 def _p_loops(folder: Path, gains: tuple[float, ...] = (1, 2, 5)) -> Path:
@@ -232,3 +238,16 @@ def test_batch_killed_by_sigterm_then_resumed_runs_each_experiment_once(tmp_path
                         "--quiet")
     assert code == 0
     assert _outputs(out) == _outputs(tmp_path / "whole")
+
+
+def test_a_dying_dask_worker_is_an_executor_error(cluster):
+    """Last in the module: the killed worker is restarted by its nanny afterwards."""
+    allowed = cluster.scheduler.allowed_failures
+    cluster.scheduler.allowed_failures = 0  # no retry on another worker
+    try:
+        with pytest.raises(ExecutorError, match=r"Dask workers died running task 1 of 1 "
+                                                r"\(Dask at tcp://127\.0\.0\.1:"):
+            run_tasks(os._exit, [3], Executor(dask_address=cluster.scheduler_address),
+                      lambda i, r: None)
+    finally:
+        cluster.scheduler.allowed_failures = allowed
