@@ -43,7 +43,7 @@ Debug = Annotated[bool, typer.Option("--debug", help="Show tracebacks of interna
 # Where many runs execute (``batch``; ``executors.choose_executor`` checks them): at most
 # one of the three; none means a local process pool of all cores.
 WorkersOption = Annotated[
-    int | None, typer.Option("--workers", min=1, show_default=False,
+    int | None, typer.Option("--workers", min=1, metavar="N", show_default=False,
                              help="Local worker processes (default: all cores; 1 runs them "
                                   "one after another here).")
 ]

@@ -46,8 +46,8 @@ def _folder(tmp_path: Path) -> Path:
 
 
 def _batch(*args: str) -> tuple[int, str]:
-    """``ctrlrun batch ARGS --quiet``, serial unless ARGS say otherwise (a pool's workers
-    each pay a cold start, too slow for tests of a few quick experiments)."""
+    """``ctrlrun batch ARGS --quiet``, serial unless ARGS say otherwise (a pool's cold
+    start, its imports, costs more than a few quick experiments)."""
     serial = [] if {"--workers", "--dask", "--dask-local"} & set(args) else ["--workers", "1"]
     result = runner.invoke(app, ["batch", *args, "--quiet", *serial])
     return result.exit_code, result.stderr
