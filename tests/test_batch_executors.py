@@ -184,11 +184,13 @@ def test_dask_local_cluster_runs_equal_tasks_each_once_by_index():
     assert sorted(results) == [(0, -1), (1, -1), (2, -2), (3, -3), (4, -3)]
 
 
-@pytest.mark.parametrize("chunk_size", [None, 2])
+@pytest.mark.parametrize("chunk_size", [None, 3])
 def test_pool_hands_back_every_result_by_index(chunk_size):
-    results: dict[int, int] = {}
-    run_tasks(operator.neg, list(range(11)), Executor(2), results.__setitem__, chunk_size)
-    assert results == {i: -i for i in range(11)}
+    """40 tasks in automatic chunks (5 each for 2 workers) or in chunks of 3 (the last of 1)."""
+    results: list[tuple[int, int]] = []
+    run_tasks(operator.neg, list(range(40)), Executor(2), lambda i, r: results.append((i, r)),
+              chunk_size)
+    assert sorted(results) == [(i, -i) for i in range(40)]
 
 
 def test_a_dying_pool_worker_is_an_executor_error():
