@@ -189,7 +189,7 @@ def _run_dask(function: Callable[[T], R], tasks: Sequence[T], executor: Executor
                     raise ExecutorError(
                         f"Dask workers died running {_which(chunk, len(tasks))} "
                         f"({executor.label})", stage="execute") from error
-                except OSError as error:  # CommClosedError: the scheduler went away
+                except distributed.comm.CommClosedError as error:
                     raise ExecutorError(f"lost the Dask scheduler ({executor.label}): {error}",
                                         stage="execute") from error
                 for index, result in zip(chunk, results, strict=True):
