@@ -34,11 +34,15 @@ _GLOB_CHARS = frozenset("*?[")
 
 @dataclass(frozen=True)
 class Planned:
-    """An experiment to run: its file, name and report folder (``DIR/<name>``)."""
+    """An experiment to run: its file, name and report folder (``DIR/<name>``).
+
+    ``resume`` lets a sweep skip the variants it finished before.
+    """
 
     file: str
     name: str
     target: Path
+    resume: bool = False
 
 
 def expand_paths(paths: Iterable[str]) -> list[str | IndexRow]:
@@ -101,7 +105,7 @@ def plan_batch(files: Sequence[str | IndexRow], out_dir: Path, resume: bool
             continue
         done = _recorded_row(file, experiment.name, target, out_dir,
                              experiment._source.sha256) if resume else None
-        entries.append(done or Planned(file, experiment.name, target))
+        entries.append(done or Planned(file, experiment.name, target, resume))
     return entries, loaded
 
 
@@ -137,7 +141,10 @@ def run_entry(entry: Planned, out_dir: Path) -> IndexRow:
     from ctrlrun.spec import load
 
     try:
-        write_report(run(load(entry.file)), entry.target)
+        experiment = load(entry.file)
+        if experiment.sweep is not None:
+            return _sweep_row(entry, experiment, out_dir)
+        write_report(run(experiment), entry.target)
     except SpecError as error:
         return IndexRow(entry.file, entry.name, 2, message=_issues_text(error))
     except OutputError as error:
@@ -148,6 +155,19 @@ def run_entry(entry: Planned, out_dir: Path) -> IndexRow:
         return IndexRow(entry.file, entry.name, 3,
                         message=f"internal error: {type(error).__name__}: {error}")
     return _report_row(entry.file, entry.name, entry.target, out_dir, _read_metrics(entry.target))
+
+
+def _sweep_row(entry: Planned, experiment: Any, out_dir: Path) -> IndexRow:
+    """Run a sweep (its variants here, one after another) into its folder: one row.
+
+    Its status is the worst of its variants; its checks say in how many they held.
+    """
+    from ctrlrun.sweep import run_sweep, sweep_checks, sweep_exit_code
+
+    sweep = run_sweep(experiment, entry.target, resume=entry.resume)
+    folder = Path(os.path.relpath(entry.target, out_dir)).as_posix() + "/"
+    return IndexRow(entry.file, entry.name, sweep_exit_code(sweep), {}, sweep_checks(sweep),
+                    folder)
 
 
 def worst_exit_code(codes: Iterable[int]) -> int:

@@ -95,10 +95,17 @@ def run(
     formats: Annotated[
         str | None, typer.Option("--formats", help="Figure formats, e.g. png,svg.")
     ] = None,
+    workers: Annotated[
+        int | None, typer.Option("--workers", min=1, help="With sweep: local worker "
+                                 "processes (default: every core; 1 runs here).")
+    ] = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="With sweep: skip variants already done.")
+    ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only problems.")] = False,
     debug: Debug = False,
 ) -> None:
-    """Simulate, analyse and report each experiment."""
+    """Simulate, analyse and report each experiment (each variant of a sweep)."""
     sets = list(overrides or [])
     if formats:
         sets.append(f"report.formats=[{formats}]")
@@ -110,7 +117,9 @@ def run(
     if clash:
         err.print(escape(clash), soft_wrap=True)
         raise typer.Exit(EXIT_INVALID)
-    codes += [_guarded(lambda p=plan: _run_one(*p, quiet), debug) for plan in planned]
+    sweep_options = (workers or os.cpu_count() or 1, resume)
+    codes += [_guarded(lambda p=plan: _run_one(*p, quiet, sweep_options), debug)
+              for plan in planned]
     raise typer.Exit(max(codes))
 
 
@@ -143,9 +152,12 @@ def _same_folder(planned: list[tuple[Path, Any, Path]]) -> str | None:
     return None
 
 
-def _run_one(file: Path, experiment: Any, target: Path, quiet: bool) -> int:
+def _run_one(file: Path, experiment: Any, target: Path, quiet: bool,
+             sweep_options: tuple[int, bool]) -> int:
     from ctrlrun.pipeline import run as run_experiment
 
+    if experiment.sweep is not None:
+        return _run_sweep(file, experiment, target, quiet, *sweep_options)
     with _ProgressBar(f"simulating {experiment.name}", quiet) as progress:
         result = run_experiment(experiment, progress=progress)
     report = result.write_report(target)
@@ -155,6 +167,33 @@ def _run_one(file: Path, experiment: Any, target: Path, quiet: bool) -> int:
     for check in failed:
         err.print(escape(f"{file}: check failed: {_check_text(check)}"), soft_wrap=True)
     return EXIT_CHECK_FAILED if failed else EXIT_OK
+
+
+def _run_sweep(file: Path, experiment: Any, target: Path, quiet: bool, workers: int,
+               resume: bool) -> int:
+    """Run every variant of a sweep; print the failures, the verdict and the folder."""
+    from ctrlrun.sweep import run_sweep, sweep_exit_code, sweep_verdict
+
+    with _ProgressBar(f"sweep {experiment.name}", quiet) as progress:
+        sweep = run_sweep(experiment, target, workers=workers, resume=resume,
+                          progress=progress)
+    failures = [(values, o) for values, o in zip(sweep.values, sweep.outcomes, strict=True)
+                if o.exit_code in (EXIT_INVALID, EXIT_RUN_FAILED)]
+    for values, outcome in failures[:_SHOWN_FAILURES]:
+        assigned = ", ".join(f"{p}={v!r}" for p, v in zip(sweep.paths, values, strict=True))
+        err.print(escape(f"{file}: variant {outcome.index} ({assigned}): {outcome.error}"),
+                  soft_wrap=True)
+    if len(failures) > _SHOWN_FAILURES:
+        err.print(escape(f"{file}: {len(failures) - _SHOWN_FAILURES} more failed variants: "
+                         f"see {target / 'variants.csv'}"), soft_wrap=True)
+    if not quiet:
+        out.print(escape(sweep_verdict(sweep)))
+        out.print(f"variants: {escape(str(target / 'variants.csv'))}")
+    return sweep_exit_code(sweep)
+
+
+# Failed variants whose message is printed; variants.csv holds them all.
+_SHOWN_FAILURES = 5
 
 
 @app.command()

@@ -44,17 +44,21 @@ Positive = Annotated[float, Field(gt=0), AfterValidator(_finite)]
 NonNegative = Annotated[float, Field(ge=0), AfterValidator(_finite)]
 
 
-def field_error(path: str, message: str, offset: int | None = None) -> PydanticCustomError:
+def field_error(path: str, message: str, offset: int | None = None,
+                key: str | None = None) -> PydanticCustomError:
     """An error raised by a cross-field validator, located at dotted ``path``.
 
     The loader reads ``path`` (relative to the model that raised it) to point at the
     right line; the message says what was expected and what was given. ``offset``
     (0-based, into the text value at ``path``, such as an expression) points the
-    column at that character of the YAML scalar instead of at the key.
+    column at that character of the YAML scalar instead of at the key. ``key`` is one
+    more mapping key after ``path``, taken whole (a swept path such as ``plant.params.m``).
     """
     context: dict[str, object] = {"path": path, "text": message}
     if offset is not None:
         context["offset"] = offset
+    if key is not None:
+        context["key"] = key
     return PydanticCustomError("field_error", "{text}", context)
 
 

@@ -15,11 +15,13 @@ __all__ = [
     "MAX_DELAY_STATES",
     "MAX_SHIFTS",
     "MAX_STEPS",
+    "MAX_VARIANTS",
     "RunSize",
     "delay_states",
     "format_bytes",
     "memory_limit_bytes",
     "run_size",
+    "sweep_bytes",
 ]
 
 # Simulation steps (duration / dt) one run may take.
@@ -28,6 +30,8 @@ MAX_STEPS = 50_000_000
 MAX_DELAY_STATES = 1_000_000
 # State updates (steps × dead-time states): the engine shifts the whole register each step.
 MAX_SHIFTS = 10_000_000_000
+# Variants one sweep may have (grid points × samples).
+MAX_VARIANTS = 1_000_000
 # Where the machine's memory cannot be read, it is taken to be this (bytes).
 _FALLBACK_MEMORY = 8 * 2**30
 # Recorded signals are held about this many times over (engine buffers, result, files).
@@ -82,3 +86,8 @@ def format_bytes(size: float) -> str:
     units = ("B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB", "ZiB", "YiB")
     power = min(int(math.log(max(size, 1.0), 1024)), len(units) - 1)
     return f"{size / 1024**power:.3g} {units[power]}"
+
+
+def sweep_bytes(variants: int, steps: int) -> int:
+    """Memory of a sweep's recorded responses: t and y of ``steps`` + 1 samples each."""
+    return _FLOAT * 2 * variants * (steps + 1)

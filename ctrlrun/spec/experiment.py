@@ -46,6 +46,7 @@ from ctrlrun.spec.plants import (
     sample_time_of,
 )
 from ctrlrun.spec.signals import Disturbance, Noise, Signal, Step
+from ctrlrun.spec.sweep import Sweep, check_sweep
 
 __all__ = [
     "CHANNEL_METRIC_PATTERN",
@@ -172,10 +173,13 @@ class Check(StrictModel):
 
 
 class ReportSettings(StrictModel):
-    """Which figures to draw and in which file formats."""
+    """Which figures to draw, in which file formats; with a sweep, which variants report."""
 
     figures: list[Literal[FIGURES]] = ["response", "control"]  # type: ignore[valid-type]
     formats: list[Literal["png", "svg"]] = Field(["png"], min_length=1)
+    variants: Literal["failed", "all", "none"] | None = Field(
+        None, description="with sweep: which variants also get their own report folder "
+        "(default failed: those whose check failed)")
 
 
 def _check_channel(metric: str, n_inputs: int, n_outputs: int, path: str) -> None:
@@ -267,6 +271,7 @@ class Experiment(StrictModel):
     simulation: Simulation
     checks: list[Check] = []
     report: ReportSettings = ReportSettings()
+    sweep: Sweep | None = None
     _source: object = PrivateAttr(default=None)
 
     @model_validator(mode="after")
@@ -312,6 +317,7 @@ class Experiment(StrictModel):
         if isinstance(self.controller, Lqr | StateFeedback | Mpc):
             self._check_state_feedback(n_inputs, n_outputs)
         self._check_size(n_inputs, n_outputs)
+        check_sweep(self)
         return self
 
     def _run_at_plant_sample_time(self) -> None:

@@ -200,6 +200,8 @@ def _issues(
             loc.append(ctx["key"])
         elif error["type"] == "field_error":
             loc.extend(int(p) if p.isdigit() else p for p in re.split(r"\.", ctx["path"]))
+            if "key" in ctx:
+                loc.append(ctx["key"])
         elif error["type"] in ("union_tag_invalid", "union_tag_not_found"):
             loc.append(ctx["discriminator"].strip("'"))
         where = locate(node, loc, ctx.get("offset"))
