@@ -7,9 +7,13 @@ import pytest
 
 import ctrlrun
 
+# The seed's P study is one sweep file; "sweep=null" loads its nominal experiment (Kp = 1).
+P_SWEEP = "experiments/p_first_order_sweep.yaml"
+NOMINAL = "sweep=null"
+
 
 def test_api_load_run_and_write_report(tmp_path):
-    result = ctrlrun.run(ctrlrun.load("experiments/p_first_order_kp1.yaml"))
+    result = ctrlrun.run(ctrlrun.load(P_SWEEP, [NOMINAL]))
     # Closed form of the sampled loop (h = 0.01 s, Kp = 1, ZOH plant 1/(s+1)):
     # y[k+1] = p y[k] + (1 - e^{-h}) with p = 2 e^{-h} - 1, so y = 0.5 (1 - p^k) and the
     # 10-90 % rise takes ln(9) h / (-ln p) (continuous loop: ln(9)/2, 0.4 % longer).
@@ -25,7 +29,7 @@ def test_api_load_run_and_write_report(tmp_path):
 
 
 def test_api_overrides_apply_before_validation():
-    experiment = ctrlrun.load("experiments/p_first_order_kp1.yaml", ["controller.kp=3"])
+    experiment = ctrlrun.load(P_SWEEP, [NOMINAL, "controller.kp=3"])
     assert experiment.controller.kp == 3.0
 
 
@@ -35,7 +39,7 @@ def test_api_infinite_phase_margin_is_inf_in_metrics_json(tmp_path):
     # (math.inf; DESIGN.md: JSON "inf", ∞ in the report) and the crossover undefined (null).
     import json
 
-    result = ctrlrun.run(ctrlrun.load("experiments/p_first_order_kp0_5.yaml"))
+    result = ctrlrun.run(ctrlrun.load(P_SWEEP, [NOMINAL, "controller.kp=0.5"]))
     assert result.metrics["phase_margin_deg"] == math.inf
     assert result.metrics["gain_crossover_rad_s"] is None
     result.write_report(tmp_path / "out")
@@ -50,14 +54,14 @@ def test_api_infinite_phase_margin_is_inf_in_metrics_json(tmp_path):
 def test_api_model_copy_variant_is_derived_with_its_own_hash():
     # Reference: a variant built in Python is not the file: its source says "derived" and
     # its hash is that of its own content, i.e. of the same experiment loaded from text.
-    base = ctrlrun.load("experiments/p_first_order_kp1.yaml")
+    base = ctrlrun.load(P_SWEEP, [NOMINAL])
     controller = base.controller.model_copy(update={"kp": 2.0})
     variant = base.model_copy(update={"controller": controller})
     base_result, variant_result = ctrlrun.run(base), ctrlrun.run(variant)
-    assert base_result.source == "experiments/p_first_order_kp1.yaml"
-    assert variant_result.source == "<derived from experiments/p_first_order_kp1.yaml>"
+    assert base_result.source == P_SWEEP
+    assert variant_result.source == f"<derived from {P_SWEEP}>"
     assert variant_result.experiment_sha256 != base_result.experiment_sha256
-    reloaded = ctrlrun.load("experiments/p_first_order_kp1.yaml", ["controller.kp=2"])
+    reloaded = ctrlrun.load(P_SWEEP, [NOMINAL, "controller.kp=2"])
     assert variant_result.experiment_sha256 == ctrlrun.run(reloaded).experiment_sha256
 
 

@@ -84,8 +84,11 @@ class Relative(StrictModel):
 
 
 def _kind(value: Any) -> str | None:
+    """The tag of a parameter's values: from the YAML data, or a model when serialising."""
     if isinstance(value, list):
         return "values"
+    if isinstance(value, Linspace | Uniform | Normal | Relative):
+        return next(iter(type(value).model_fields))
     if isinstance(value, dict) and len(value) == 1 and next(iter(value)) in _KINDS:
         return str(next(iter(value)))
     return None
