@@ -14,6 +14,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
@@ -192,8 +193,9 @@ def run_sweep(experiment: Experiment, target: Path, *, workers: int = 1, resume:
         if progress is not None:
             progress(done, total, f"{done}/{total} variants")
 
-    tasks = [(tuple(v.index for v in chunk), tuple(v.experiment for v in chunk))
-             for chunk in chunks]
+    # A variant travels as its file's text (the models of some kinds do not pickle).
+    tasks = [tuple((v.index, v.experiment._source.path, v.experiment._source.text)
+                   for v in chunk) for chunk in chunks]
     executor = Executor(workers)
     run_tasks(_chunk_task, tasks, executor, finished)
     sweep = _sweep_result(experiment, variants, [o for o in outcomes if o is not None],
@@ -228,7 +230,8 @@ def build_sweep_folder(sweep: SweepResult, variants: Sequence[Variant], folder: 
 
 def work_folder(target: Path) -> Path:
     """Where a sweep writing ``target`` keeps its finished chunks: ``<target>.work``."""
-    return target.with_name(f"{target.name}.work")
+    folder = Path(os.path.abspath(target))
+    return folder.with_name(f"{folder.name}.work")
 
 
 def sweep_exit_code(sweep: SweepResult) -> int:
@@ -263,9 +266,12 @@ def sweep_verdict(sweep: SweepResult) -> str:
     return text + (f" ({'; '.join(checks)})" if checks else "")
 
 
-def _chunk_task(task: tuple[tuple[int, ...], tuple[Experiment, ...]]) -> list[VariantOutcome]:
-    indices, experiments = task
-    return run_chunk(experiments, indices)
+def _chunk_task(task: Sequence[tuple[int, str, str]]) -> list[VariantOutcome]:
+    """Run one chunk given as (index, file name, variant text) triples."""
+    from ctrlrun.spec import loads
+
+    return run_chunk([loads(text, name=name) for _, name, text in task],
+                     [index for index, _, _ in task])
 
 
 def _grid(values: list[Any] | Linspace) -> list[Any]:

@@ -37,13 +37,16 @@ P_SWEEP = textwrap.dedent("""\
       parameters:
         controller.kp: [1, 5, 1e200]
     """)
-# The seed PID on a mass-spring-damper with measurement noise, m, b and k drawn ±20 %.
+# The seed PID on a mass-spring-damper with a load step and measurement noise, m, b and k
+# drawn ±20 % (a disturbance's model is made at run time: variants must travel as text).
 MONTE_CARLO = textwrap.dedent("""\
     version: 1
     name: msd-mc
     plant: {kind: library, model: mass_spring_damper, params: {m: 1.0, b: 0.5, k: 2.0}}
     controller: {kind: pid, kp: 15, ki: 8, kd: 3, derivative: {filter_time_constant: 0.01},
                  sample_time: 0.01}
+    disturbances:
+      - {kind: step, amplitude: 1.0, at: 0.5, enters: input}
     noise:
       - {kind: gaussian, std: 0.001, seed: 3}
     simulation: {duration: 3.0, dt: 0.01}
