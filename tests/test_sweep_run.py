@@ -132,6 +132,9 @@ def test_sweep_variant_metrics_equal_ctrlrun_run_of_the_variant_file(tmp_path):
     assert document["experiment_sha256"] == variant.sha256
     assert outcome.metrics.keys() == document["metrics"].keys()
     for name, value in document["metrics"].items():
+        if value is None:  # undefined for this response (JSON null)
+            assert outcome.metrics[name] is None, name
+            continue
         expected = float(value) if isinstance(value, str) else value
         assert outcome.metrics[name] == pytest.approx(expected, rel=1e-12, abs=1e-12), name
     assert [c.passed for c in outcome.checks] == [c["passed"] for c in document["checks"]]
