@@ -192,3 +192,11 @@ def test_sweep_batch_row_takes_the_worst_variant_and_links_the_folder(tmp_path):
     summary = json.loads((tmp_path / "out" / "p-sweep" / "sweep.json").read_text())
     assert summary["statuses"] == {"passed": 1, "failed check": 1, "invalid": 1,
                                    "run failed": 0}
+    # --resume: the sweep takes its finished variants from its work folder, unchanged.
+    work = work_folder(tmp_path / "out" / "p-sweep")
+    kept = {chunk.name: chunk.stat().st_mtime_ns for chunk in work.glob("chunk-*")}
+    again = runner.invoke(app, ["batch", str(folder), "--out", str(tmp_path / "out"),
+                                "--resume"])
+    assert again.exit_code == 2, again.output
+    assert len(kept) == 2
+    assert {c.name: c.stat().st_mtime_ns for c in work.glob("chunk-*")} == kept
