@@ -169,6 +169,10 @@ def _run_one(file: Path, experiment: Any, target: Path, quiet: bool,
     return EXIT_CHECK_FAILED if failed else EXIT_OK
 
 
+# Failed variants whose message is printed; variants.csv holds them all.
+_SHOWN_FAILURES = 5
+
+
 def _run_sweep(file: Path, experiment: Any, target: Path, quiet: bool, workers: int,
                resume: bool) -> int:
     """Run every variant of a sweep; print the failures, the verdict and the folder."""
@@ -190,10 +194,6 @@ def _run_sweep(file: Path, experiment: Any, target: Path, quiet: bool, workers: 
         out.print(escape(sweep_verdict(sweep)))
         out.print(f"variants: {escape(str(target / 'variants.csv'))}")
     return sweep_exit_code(sweep)
-
-
-# Failed variants whose message is printed; variants.csv holds them all.
-_SHOWN_FAILURES = 5
 
 
 @app.command()
