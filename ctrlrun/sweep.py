@@ -209,12 +209,13 @@ def build_sweep_folder(sweep: SweepResult, variants: Sequence[Variant], folder: 
                        which: str | None = None) -> None:
     """Write the sweep folder's files into (temporary) ``folder``.
 
-    variants.csv, sweep.json, and ``variants/<index>/``, a full report of each variant
+    variants.csv, sweep.json, report.md with its figures, and ``variants/<index>/``, a full report of each variant
     ``which`` asks for (``failed`` by default: exit code 1; ``all``: every variant that
     ran; ``none``). A variant's report re-runs it here (results are deterministic).
     """
     from ctrlrun.pipeline import run
     from ctrlrun.report import write_report
+    from ctrlrun.report.sweep_report import build_sweep_report
 
     (folder / "variants.csv").write_text(variants_csv(sweep), encoding="utf-8", newline="")
     document = json.dumps(_summary(sweep), indent=2, ensure_ascii=False) + "\n"
@@ -224,8 +225,7 @@ def build_sweep_folder(sweep: SweepResult, variants: Sequence[Variant], folder: 
         wanted = outcome.exit_code == 1 if which == "failed" else outcome.exit_code in (0, 1)
         if which != "none" and wanted and variant.experiment is not None:
             write_report(run(variant.experiment), folder / "variants" / str(variant.index))
-    # report.md and the sweep figures: ctrlrun.report.sweep_report.build_sweep_report
-    # (sweep, folder) goes here.
+    build_sweep_report(sweep, folder)
 
 
 def work_folder(target: Path) -> Path:
