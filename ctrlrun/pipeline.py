@@ -19,6 +19,12 @@ from ctrlrun import __version__
 from ctrlrun.analysis.design import design_record, design_rows
 from ctrlrun.analysis.input_loop import input_loop_json
 from ctrlrun.analysis.loops import ExperimentLoops, analyze_loops
+from ctrlrun.analysis.nonlinear_law import (
+    has_linear_law,
+    law_metrics,
+    no_linear_law_reason,
+    stability_argument,
+)
 from ctrlrun.analysis.response import output_metrics
 from ctrlrun.analysis.solve_stats import SOLVE_METRICS, solve_log_document
 from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
@@ -28,8 +34,10 @@ from ctrlrun.compile import Pipeline, compile_experiment, simulate_pipeline
 from ctrlrun.controllers import (
     Controller,
     MpcController,
+    MracController,
     NmpcController,
     PidController,
+    SlidingModeController,
     StateFeedbackController,
     proportional_controller,
 )
@@ -79,11 +87,12 @@ def run(
     provenance = _provenance(experiment)
     experiment, tuning_notes = apply_tuning(experiment)
     pipeline = compile_experiment(experiment)
-    stability = closed_loop_stability(pipeline.plant, pipeline.controller)
+    linear = has_linear_law(pipeline.controller)
+    stability = closed_loop_stability(pipeline.plant, pipeline.controller) if linear else None
     try:
         trajectory = simulate_pipeline(pipeline, backend=backend, progress=progress)
     except SimulationDivergedError as error:
-        if stability.stable:
+        if stability is None or stability.stable:
             raise
         raise SimulationDivergedError(
             f"{error}; confirmed by analysis: the sampled closed loop is unstable (largest |z| = "
@@ -91,22 +100,26 @@ def run(
             f"{pipeline.controller.sample_time:g} s)", stage=error.stage, t=error.t) from error
     metrics = output_metrics(trajectory.t, pipeline.signals.r, trajectory.y, trajectory.u,
                              experiment.reference, experiment.disturbances,
-                             closed_loop_stable=stability.stable,
+                             closed_loop_stable=None if stability is None else stability.stable,
                              y_before_sample=trajectory.y_before_sample)
     analysis = {
-        "closed_loop": closed_loop_record(pipeline, stability),
+        **({"stability_argument": stability_argument(pipeline.controller, pipeline.signals,
+                                                     trajectory)} if stability is None
+           else {"closed_loop": closed_loop_record(pipeline, stability)}),
         "simulation": _simulation_record(pipeline, trajectory),
-        **design_records(pipeline),
+        **(design_records(pipeline) if linear else {}),
     }
     check_values = dict(metrics.values)
+    check_values.update(law_metrics(pipeline.controller, trajectory))
     solve_log = getattr(pipeline.controller, "solve_log", None)
     if solve_log is not None:
         document = solve_log_document(solve_log, **_solver_context(pipeline.controller))
         analysis["mpc"] = document
         check_values.update({name: document[name] for name in SOLVE_METRICS})
-    flags = {"closed_loop_stable": stability.stable}
+    flags = {} if stability is None else {"closed_loop_stable": stability.stable}
     reasons: dict[str, str] = {}
-    loops = None if pipeline.open_loop else analyze_experiment(pipeline, stability.stable)
+    loops = (None if pipeline.open_loop or stability is None
+             else analyze_experiment(pipeline, stability.stable))
     if loops is not None:
         document = loops.json()
         analysis["loop"] = document
@@ -120,15 +133,20 @@ def run(
     else:
         if pipeline.open_loop:
             reason = "no feedback loop (open-loop experiment)"
+        elif stability is None:
+            reason = no_linear_law_reason(experiment.controller.kind)
         elif pipeline.controller.measures_state:
             reason = STATE_READ_REASON
         else:
             reason = "no SISO loop (MIMO plant)"
         reasons.update(dict.fromkeys((*_REPORTED_MARGINS, "routh_stable"), reason))
-    records, state_flags, state_reasons = state_space_analysis(pipeline, stability.stable)
-    analysis.update(records)
-    flags.update(state_flags)
-    reasons.update(state_reasons)
+    if stability is None:
+        reasons.update(dict.fromkeys(("closed_loop_stable", "lyapunov_stable"), reason))
+    else:
+        records, state_flags, state_reasons = state_space_analysis(pipeline, stability.stable)
+        analysis.update(records)
+        flags.update(state_flags)
+        reasons.update(state_reasons)
     checks = evaluate_checks(experiment.checks, check_values, flags, reasons)
     resolved = resolved_experiment(experiment, pipeline.controller)
     return Result(
@@ -146,7 +164,9 @@ def run(
         versions=dict(_versions()),
         settling_band=metrics.settling_band,
         output_limits=_limits(pipeline.controller),
-        notes=tuning_notes + linearization_notes(pipeline) + metrics.notes,
+        notes=(tuning_notes + (linearization_notes(pipeline) if linear
+                               else (no_linear_law_reason(experiment.controller.kind),))
+               + metrics.notes),
         loop_analysis=None if loops is None else loops.sampled,
         state_names=pipeline.plant.state_names,
         input_names=() if pipeline.nonlinear is None else pipeline.nonlinear.model.inputs,
@@ -405,7 +425,7 @@ def _controller_rows(pipeline: Pipeline) -> tuple[tuple[str, str], ...]:
         rows += design_rows(controller)
     if isinstance(controller, MpcController):
         rows += _mpc_rows(pipeline, controller)
-    if isinstance(controller, NmpcController):
+    if isinstance(controller, NmpcController | MracController | SlidingModeController):
         rows += controller.rows()
     return tuple(rows)
 

@@ -19,17 +19,20 @@ from typing import Any, Protocol
 import numpy as np
 
 from ctrlrun.controllers.mpc import MpcController, mpc_controller
+from ctrlrun.controllers.mrac import MracController, mrac_controller
 from ctrlrun.controllers.nmpc import NmpcController, nmpc_controller
 from ctrlrun.controllers.open_loop import OpenLoopController
 from ctrlrun.controllers.pid import PidController, pid_controller, proportional_controller
+from ctrlrun.controllers.sliding_mode import SlidingModeController, sliding_mode_controller
 from ctrlrun.controllers.state_feedback import StateFeedbackController, state_feedback_controller
 from ctrlrun.plants.linear import LinearPlant
 from ctrlrun.plants.nonlinear_model import NonlinearModel
 from ctrlrun.sim.ops import Ops
 from ctrlrun.spec import controllers as spec
 
-__all__ = ["Controller", "MpcController", "NmpcController", "OpenLoopController", "PidController",
-           "StateFeedbackController", "build_controller", "proportional_controller"]
+__all__ = ["Controller", "MpcController", "MracController", "NmpcController", "OpenLoopController",
+           "PidController", "SlidingModeController", "StateFeedbackController",
+           "build_controller", "proportional_controller"]
 
 
 class Controller(Protocol):
@@ -72,6 +75,10 @@ def build_controller(controller: spec.Controller, sample_time: float, plant: Lin
         return nmpc_controller(controller, model, sample_time, preview, model_steps)
     if isinstance(controller, spec.Pid):
         return pid_controller(controller, sample_time)
+    if isinstance(controller, spec.Mrac):
+        return mrac_controller(controller, sample_time, plant)
+    if isinstance(controller, spec.SlidingMode):
+        return sliding_mode_controller(controller, sample_time)
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)
     return OpenLoopController(sample_time, plant.n_inputs, plant.n_outputs)

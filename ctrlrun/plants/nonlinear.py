@@ -27,9 +27,9 @@ from ctrlrun.spec.controllers import Linearize as PointSpec
 from ctrlrun.spec.expressions import Ops as ExpressionOps
 from ctrlrun.spec.expressions import evaluate, parse_expression
 
-__all__ = ["EQUILIBRIUM_TOLERANCE", "CompiledModel", "SampledNonlinearPlant", "compile_model",
-           "design_point", "equilibrium_note", "linearize", "nonlinear_model",
-           "operating_point_text", "rk4_function"]
+__all__ = ["EQUILIBRIUM_TOLERANCE", "CompiledModel", "SampledNonlinearPlant",
+           "casadi_expression_ops", "compile_model", "design_point", "equilibrium_note",
+           "linearize", "nonlinear_model", "operating_point_text", "rk4_function"]
 
 EQUILIBRIUM_TOLERANCE = 1e-9
 """Largest |f(x_eq, u_eq)| (relative to 1 + the state's scale) accepted as an equilibrium."""
@@ -95,7 +95,7 @@ def _compiled_dynamics(model: NonlinearModel) -> CompiledModel:
     env.update({name: x[i] for i, name in enumerate(model.states)})
     env.update({name: u[i] for i, name in enumerate(model.inputs)})
     env.update({name: p[i] for i, (name, _) in enumerate(model.params)})
-    ops = _expression_ops()
+    ops = casadi_expression_ops()
     parsed = [parse_expression(text, names) for text in model.equations]
     parsed_outputs = [parse_expression(text, names) for _, text in model.outputs]
     dx = ca.vertcat(*(ca.SX(evaluate(e, env, ops)) for e in parsed))
@@ -273,7 +273,7 @@ def _vector(values: Any) -> np.ndarray:
     return np.array(values, dtype=float).ravel()
 
 
-def _expression_ops() -> ExpressionOps:
+def casadi_expression_ops() -> ExpressionOps:
     """The expression language on CasADi SX: every function, comparisons as SX."""
     import casadi as ca
 

@@ -56,6 +56,13 @@ METRIC_DEFINITIONS: dict[str, str] = {
     "solve_time_p95_ms": "95th percentile of the solver call's wall time per sample",
     "solve_time_max_ms": "longest solver call of the run",
     "infeasible_steps": "samples whose problem as stated had no solution (held or softened)",
+    "model_error_max": "largest |e| = |y − y_m| over the run (MRAC: plant against reference "
+                       "model)",
+    "model_error_final": "largest |y − y_m| over the last 10 % of the run",
+    "parameter_error_final": "max(|θ̂ − θ*|, |k̂ − k*|) at the end of the run, θ*, k* the "
+                             "matching gains of the first-order plant",
+    "reaching_time": "first time after which |s| ≤ φ (the boundary layer) to the end of the run",
+    "control_total_variation": "Σ |u[k+1] − u[k]| over the samples (chattering)",
 }
 
 # Magnitudes of discrete poles: near 1 they get the digits that tell 0.99995 from 0.99999.

@@ -7,7 +7,9 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, Field, model_validator
 
 from ctrlrun.spec.base import Coefficient, Finite, NonNegative, Positive, StrictModel, field_error
+from ctrlrun.spec.mrac import Mrac
 from ctrlrun.spec.plants import Root
+from ctrlrun.spec.sliding_mode import SlidingMode
 
 __all__ = [
     "TUNING_ALIASES",
@@ -719,5 +721,5 @@ def check_nmpc_sizes(controller: Nmpc, n_states: int, n_inputs: int) -> None:
         _expect_length("controller.constraints.x.max", bounds.max, n_states, "one per state")
 
 
-Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc,
+Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc | Mrac | SlidingMode,
                        Field(discriminator="kind")]

@@ -22,14 +22,17 @@ from ctrlrun.spec.controllers import (
     Controller,
     Lqr,
     Mpc,
+    Mrac,
     Nmpc,
     OpenLoop,
     Pid,
+    SlidingMode,
     StateFeedback,
     check_mpc_sizes,
     check_nmpc_sizes,
     check_state_feedback_sizes,
 )
+from ctrlrun.spec.mrac import MRAC_METRICS
 from ctrlrun.spec.plants import (
     DcMotor,
     FirstOrder,
@@ -46,6 +49,7 @@ from ctrlrun.spec.plants import (
     sample_time_of,
 )
 from ctrlrun.spec.signals import Disturbance, Noise, Signal, Step
+from ctrlrun.spec.sliding_mode import SLIDING_MODE_METRICS
 
 __all__ = [
     "CHANNEL_METRIC_PATTERN",
@@ -92,7 +96,11 @@ STABILITY_CHECKS = ("closed_loop_stable", "routh_stable", "controllable", "obser
 MPC_METRICS = ("solve_time_median_ms", "solve_time_p95_ms", "solve_time_max_ms",
                "infeasible_steps")
 MPC_KINDS = ("mpc", "nmpc")
-CHECK_METRICS = STEP_METRICS + MARGIN_METRICS + STABILITY_CHECKS + MPC_METRICS
+#: Metrics only one controller kind has (MPC's above, the adaptive and switching laws').
+_KIND_METRICS = {**dict.fromkeys(MRAC_METRICS, "mrac"),
+                 **dict.fromkeys(SLIDING_MODE_METRICS, "sliding_mode")}
+CHECK_METRICS = (STEP_METRICS + MARGIN_METRICS + STABILITY_CHECKS + MPC_METRICS
+                 + tuple(_KIND_METRICS))
 # Metrics of the control signal; the other step metrics belong to an output.
 CONTROL_METRICS = ("max_abs_control", "control_energy")
 _OUTPUT_METRICS = tuple(m for m in STEP_METRICS if m not in CONTROL_METRICS)
@@ -101,7 +109,8 @@ CHANNEL_METRIC_PATTERN = (rf"^(y[1-9][0-9]*\.({'|'.join(_OUTPUT_METRICS)})"
                           rf"|u[1-9][0-9]*\.({'|'.join(CONTROL_METRICS)}))$")
 FIGURES = ("response", "control", "error", "pid_terms", "states", "estimation_error",
            "bode", "nyquist", "root_locus", "pole_zero", "closed_loop_step", "mpc_predictions",
-           "solve_times")
+           "solve_times", "parameter_convergence", "model_following", "lyapunov_function",
+           "sliding_surface")
 
 
 class Simulation(StrictModel):
@@ -299,12 +308,21 @@ class Experiment(StrictModel):
                 raise field_error(f"checks.{index}.metric", f"expected a controller that "
                                   f"solves every sample ({' or '.join(MPC_KINDS)}) for "
                                   f"{check.metric}, got kind {self.controller.kind}")
-        if isinstance(self.controller, Pid) and (n_inputs, n_outputs) != (1, 1):
+            owner = _KIND_METRICS.get(check.metric, self.controller.kind)
+            if owner != self.controller.kind:
+                raise field_error(f"checks.{index}.metric", f"expected controller kind {owner} "
+                                  f"for {check.metric}, got kind {self.controller.kind}")
+        siso_kinds = (Pid, Mrac, SlidingMode)
+        if isinstance(self.controller, siso_kinds) and (n_inputs, n_outputs) != (1, 1):
             raise field_error(
                 "controller.kind",
-                f"expected a single-input single-output plant for pid, got {n_inputs} inputs "
-                f"and {n_outputs} outputs",
+                f"expected a single-input single-output plant for {self.controller.kind}, got "
+                f"{n_inputs} inputs and {n_outputs} outputs",
             )
+        if isinstance(self.controller, SlidingMode) and (_order(self.plant) or 2) < 2:
+            raise field_error("controller.kind", f"expected a plant with states x, x_dot first "
+                              f"(second order or more) for sliding_mode, got "
+                              f"{_order(self.plant)} state")
         if isinstance(self.controller, Nmpc):
             self._check_nmpc()
         if not isinstance(self.plant, NonlinearPlant | NonlinearLibraryPlant):

@@ -5,9 +5,12 @@ import math
 import numpy as np
 import pytest
 
+from ctrlrun.analysis.nonlinear_law import has_linear_law
 from ctrlrun.controllers import OpenLoopController, PidController
 from ctrlrun.controllers.mpc import mpc_controller
+from ctrlrun.controllers.mrac import MracController
 from ctrlrun.controllers.relay import RelayController
+from ctrlrun.controllers.sliding_mode import SlidingModeController
 from ctrlrun.controllers.state_feedback import state_feedback_controller
 from ctrlrun.plants.discretize import discretize
 from ctrlrun.plants.linear import from_transfer_function
@@ -42,6 +45,12 @@ FAMILIES = {
     "mpc-constrained-offset-free": mpc_controller(
         Mpc(kind="mpc", horizon=10, Q=[1.0, 1.0], R=[1.0], offset_free=True,
             constraints=MpcConstraints(u=[-1.0, 1.0], du=[-0.5, 0.5])), _DESIGN_PLANT, 0.02),
+    "mrac-lyapunov-with-V": MracController(-2.0, 2.0, 5.0, 3.0, "lyapunov", 1.0, 0.1, -0.2, 0.02,
+                                           theta_star=2.0, k_star=-1.0, b_abs=1.0),
+    "mrac-mit": MracController(-2.0, 2.0, 5.0, 3.0, "mit", 1.0, 0.0, 0.0, 0.02),
+    "sliding_mode-sat": SlidingModeController(3.0, 2.0, 0.1, "sat", "-x^3 - x_dot", "1 + x^2",
+                                              0.02),
+    "sliding_mode-sign": SlidingModeController(3.0, 2.0, 0.1, "sign", "-x", "2", 0.02),
 }
 
 
@@ -96,7 +105,9 @@ def test_contract_linear_law_has_consistent_sizes(controller):
     try:
         A, B, C, D = controller.feedback_state_space()
     except TypeError:
-        assert isinstance(controller, RelayController)  # analysed by describing function
+        # A relay is analysed by its describing function, MRAC and sliding mode by their
+        # stability arguments (Lyapunov function, reaching condition).
+        assert isinstance(controller, RelayController) or not has_linear_law(controller)
         return
     n, size = A.shape[0], _measurement_size(controller)
     assert B.shape == (n, size)
