@@ -7,7 +7,7 @@ reports it.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from ctrlrun.analysis.loop_analysis import (
     routh_json,
 )
 from ctrlrun.analysis.loops import without_margins
+from ctrlrun.analysis.nonlinear_law import has_linear_law, no_linear_law_reason, stability_argument
 from ctrlrun.analysis.routh import routh_array, stable_parameter_range
 from ctrlrun.errors import SpecError
 from ctrlrun.records import root_pairs
@@ -30,6 +31,9 @@ from ctrlrun.spec.inline import (
     parse_numbers,
     split_coefficients,
 )
+
+if TYPE_CHECKING:
+    from ctrlrun.compile import Pipeline
 
 __all__ = ["analyze_inputs"]
 
@@ -63,6 +67,8 @@ def analyze_inputs(
 
         experiment, _ = apply_tuning(load(file))
         pipeline = compile_experiment(experiment)
+        if not has_linear_law(pipeline.controller):
+            return experiment.name, _argument_document(pipeline), None
         linearized = list(linearization_notes(pipeline))
         loops = analyze_experiment(pipeline)
         stability = closed_loop_stability(pipeline.plant, pipeline.controller)
@@ -94,6 +100,17 @@ def analyze_inputs(
     if not analysis.stable:
         document = without_margins(document, analysis.margins.notes)
     return name, document, analysis
+
+
+def _argument_document(pipeline: Pipeline) -> dict[str, Any]:
+    """A law without a linear form: no margins, its stability argument with the numbers of
+    the simulated run (s(0), sup|b·d|, the final gains need the loop as it runs)."""
+    from ctrlrun.compile import simulate_pipeline
+
+    argument = stability_argument(pipeline.controller, pipeline.signals,
+                                  simulate_pipeline(pipeline))
+    reason = no_linear_law_reason(pipeline.experiment.controller.kind)
+    return {"notes": [reason], "stability_argument": argument}
 
 
 def _polynomial(text: str, parameter: str | None) -> dict[str, Any]:

@@ -372,6 +372,9 @@ def _print_analysis(document: dict[str, Any]) -> None:
                     "delay_margin_s"):
             table.add_row(f"{key} (loop at the plant input)",
                           _shown(document["input_loop"]["margins"][key]))
+    for key, value in document.get("stability_argument", {}).items():
+        shown = value if isinstance(value, str | bool) else _shown(value)
+        table.add_row(key, escape(str(shown)))
     ranges = document.get("parameter_range")
     if ranges is not None:
         parts = [f"{_shown(lo, 6)} < {ranges['parameter']} < {_shown(hi, 6)}"

@@ -26,8 +26,8 @@ _MIT_ARGUMENT = (
     "MIT rule: the gains follow the gradient of e²/2 through sensitivities computed with "
     "the reference model in place of the unknown loop. There is no Lyapunov function and no "
     "stability guarantee: the rule is known to go unstable for a large adaptation gain "
-    "times reference amplitude squared, γ·r² (Åström & Wittenmark, Adaptive Control, 1995, "
-    "sec. 5.2-5.3). V(t) is shown for comparison with the Lyapunov rule; it need not "
+    "times reference amplitude squared, γ·r² (Åström & Wittenmark, Adaptive Control, 2nd ed., "
+    "1995, ch. 5). V(t) is shown for comparison with the Lyapunov rule; it need not "
     "decrease.")
 _LYAPUNOV_ARGUMENT = (
     "Lyapunov rule: with θ̃ = θ̂ − θ*, k̃ = k̂ − k*, the error obeys ė = a_m·e + b·(θ̃·r + "

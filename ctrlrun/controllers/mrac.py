@@ -3,7 +3,7 @@
 Law u = θ̂·r + k̂·y; the reference model ẏ_m = a_m·y_m + b_m·r is sampled exactly
 (ZOH of r) at the sample time h, and so are the MIT rule's sensitivity filters
 φ' = a_m·(φ − v) (v = r or y: unit DC gain, the Åström & Wittenmark form, *Adaptive
-Control*, 2nd ed., 1995, sec. 5.2, unnormalised). The gains integrate by forward Euler:
+Control*, 2nd ed., 1995, ch. 5, unnormalised). The gains integrate by forward Euler:
 
 * ``lyapunov``: θ̂[k+1] = θ̂ − h·γ_θ·sgn(b)·e·r, k̂[k+1] = k̂ − h·γ_k·sgn(b)·e·y;
 * ``mit``: the same with r, y replaced by φ_r, φ_y (the gradient of e²/2 when the loop

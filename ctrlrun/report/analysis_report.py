@@ -13,7 +13,7 @@ from ctrlrun.records import matrix_text
 from ctrlrun.report.artifacts import to_jsonable
 from ctrlrun.report.loop_figures import LOOP_FIGURES
 from ctrlrun.report.loop_markdown import closed_loop_step_label, loop_sections
-from ctrlrun.report.markdown import format_roots
+from ctrlrun.report.markdown import format_roots, format_value
 from ctrlrun.report.structure_markdown import STRUCTURE_KEYS, structure_sections
 from ctrlrun.report.writer import save_figure, write_folder_atomic
 
@@ -49,6 +49,7 @@ def _markdown(name: str, document: dict[str, Any], figures: list[str], caption: 
         lines += [f"Closed loop: **{'stable' if stable else 'unstable'}**.", ""]
     lines += loop_sections(document, level=2)
     lines += _state_feedback_sections(document)
+    lines += _argument_section(document)
     if any(key in document for key in STRUCTURE_KEYS):
         lines += ["## Structure", "", *structure_sections(document, level=3), ""]
     if figures:
@@ -60,6 +61,17 @@ def _markdown(name: str, document: dict[str, Any], figures: list[str], caption: 
     if document.get("notes"):
         lines += ["## Notes", ""] + [f"- {note}" for note in document["notes"]] + [""]
     return "\n".join(lines) + "\n"
+
+
+def _argument_section(document: dict[str, Any]) -> list[str]:
+    """A law without a linear form (MRAC, sliding mode): its stability argument."""
+    argument = document.get("stability_argument")
+    if argument is None:
+        return []
+    rows = [f"| {key} | {format_value(value, key, with_unit=True)} |"
+            for key, value in argument.items() if key != "argument"]
+    return ["## Stability argument", "", argument["argument"], "", "| quantity | value |",
+            "|---|---|", *rows, ""]
 
 
 def _state_feedback_sections(document: dict[str, Any]) -> list[str]:
