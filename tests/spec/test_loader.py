@@ -73,7 +73,8 @@ CASES = [
      "itae, max_abs_control, control_energy, gain_margin, gain_margin_db, phase_margin_deg, "
      "delay_margin_s, sensitivity_peak, closed_loop_stable, routh_stable, controllable, "
      "observable, lyapunov_stable, solve_time_median_ms, solve_time_p95_ms, solve_time_max_ms, "
-     "infeasible_steps (per channel with several outputs or inputs: "
+     "infeasible_steps, model_error_max, model_error_final, parameter_error_final, "
+     "reaching_time, control_total_variation (per channel with several outputs or inputs: "
      "y<k>.<metric>, u<k>.<metric>), got string 'overshoot' "
      "(did you mean 'overshoot_percent'?)"),
     ("version", {1: "version: 2"}, "1:1: version: expected one of 1, got 2"),
