@@ -117,8 +117,9 @@ class MracController:
 
 def first_order_gains(plant: LinearPlant) -> tuple[float, float] | None:
     """(a, b) of ẏ = a·y + b·u when ``plant`` is a continuous first-order lag without
-    dead time or feedthrough; None otherwise."""
-    if (plant.dt is not None or plant.delay or plant.A.shape != (1, 1)
+    dead time or feedthrough; None otherwise (a nonlinear plant's linearisation too)."""
+    if (plant.dt is not None or plant.delay or plant.operating_point is not None
+            or plant.A.shape != (1, 1)
             or plant.n_inputs != 1 or plant.n_outputs != 1 or np.any(plant.D)):
         return None
     return float(plant.A[0, 0]), float((plant.C @ plant.B)[0, 0])

@@ -319,10 +319,8 @@ class Experiment(StrictModel):
                 f"expected a single-input single-output plant for {self.controller.kind}, got "
                 f"{n_inputs} inputs and {n_outputs} outputs",
             )
-        if isinstance(self.controller, SlidingMode) and (_order(self.plant) or 2) < 2:
-            raise field_error("controller.kind", f"expected a plant with states x, x_dot first "
-                              f"(second order or more) for sliding_mode, got "
-                              f"{_order(self.plant)} state")
+        if isinstance(self.controller, SlidingMode):
+            self._check_sliding_mode_plant()
         if isinstance(self.controller, Nmpc):
             self._check_nmpc()
         if not isinstance(self.plant, NonlinearPlant | NonlinearLibraryPlant):
@@ -426,6 +424,19 @@ class Experiment(StrictModel):
                                       f"expected {what} name ({', '.join(names)}), got "
                                       f"{name!r}{hint}")
 
+
+    def _check_sliding_mode_plant(self) -> None:
+        """The law reads x and ẋ as the plant's first two states: the plant must name its
+        states (nonlinear or state space), at least two."""
+        plant = self.plant
+        if not isinstance(plant, NonlinearPlant | NonlinearLibraryPlant | StateSpacePlant):
+            raise field_error("controller.kind", f"expected a plant with named states x, x_dot "
+                              f"first (kind nonlinear or state_space) for sliding_mode, got "
+                              f"{getattr(plant, 'model', plant.kind)}")
+        if _order(plant) < 2:
+            raise field_error("controller.kind", f"expected a plant with states x, x_dot first "
+                              f"(second order or more) for sliding_mode, got {_order(plant)} "
+                              f"state")
 
     def _check_nmpc(self) -> None:
         """NMPC predicts with the plant's expressions: the plant must have them."""

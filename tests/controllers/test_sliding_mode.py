@@ -92,7 +92,9 @@ _PLANT = ("{kind: nonlinear, states: {x: 0, x_dot: 0}, inputs: [u], "
 @pytest.mark.parametrize(("plant", "f", "field", "says"), [
     (_PLANT, "-x^3 + t", "controller.model.f", "a time-invariant model"),
     (_PLANT, "-y^3", "controller.model.f", "y"),
-    ("{kind: transfer_function, num: [1], den: [1, 1]}", "-x", "controller.kind",
+    ("{kind: transfer_function, num: [1], den: [1, 1, 1]}", "-x", "controller.kind",
+     "named states x, x_dot first"),
+    ("{kind: state_space, A: [[-1]], B: [[1]], C: [[1]]}", "-x", "controller.kind",
      "second order or more"),
 ])
 def test_sliding_mode_spec_errors_name_the_field(plant, f, field, says):
