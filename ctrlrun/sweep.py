@@ -209,8 +209,8 @@ def build_sweep_folder(sweep: SweepResult, variants: Sequence[Variant], folder: 
                        which: str | None = None) -> None:
     """Write the sweep folder's files into (temporary) ``folder``.
 
-    variants.csv, sweep.json, report.md with its figures, and ``variants/<index>/``, a full report of each variant
-    ``which`` asks for (``failed`` by default: exit code 1; ``all``: every variant that
+    variants.csv, sweep.json, report.md with its figures, and ``variants/<index>/``, a
+    full report of each variant ``which`` asks for (``failed`` by default: exit code 1; ``all``: every variant that
     ran; ``none``). A variant's report re-runs it here (results are deterministic).
     """
     from ctrlrun.pipeline import run

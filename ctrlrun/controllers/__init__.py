@@ -27,9 +27,11 @@ from ctrlrun.controllers.gain_schedule import (
     schedule_source,
 )
 from ctrlrun.controllers.mpc import MpcController, mpc_controller
+from ctrlrun.controllers.mrac import MracController, mrac_controller
 from ctrlrun.controllers.nmpc import NmpcController, nmpc_controller
 from ctrlrun.controllers.open_loop import OpenLoopController
 from ctrlrun.controllers.pid import PidController, pid_controller, proportional_controller
+from ctrlrun.controllers.sliding_mode import SlidingModeController, sliding_mode_controller
 from ctrlrun.controllers.state_feedback import StateFeedbackController, state_feedback_controller
 from ctrlrun.plants.linear import LinearPlant
 from ctrlrun.plants.nonlinear_model import NonlinearModel
@@ -38,7 +40,8 @@ from ctrlrun.spec import controllers as spec
 from ctrlrun.spec.gain_schedule import GainSchedule as GainScheduleSpec
 
 __all__ = ["ComputedTorqueController", "Controller", "GainScheduleController", "MpcController",
-           "NmpcController", "OpenLoopController", "PidController", "StateFeedbackController",
+           "MracController", "NmpcController", "OpenLoopController", "PidController",
+           "SlidingModeController", "StateFeedbackController",
            "build_controller", "proportional_controller"]
 
 
@@ -89,6 +92,10 @@ def build_controller(controller: spec.Controller, sample_time: float, plant: Lin
         if model is None:
             raise TypeError("computed_torque needs the arm's nonlinear model")
         return computed_torque_controller(controller, plant, model, sample_time)
+    if isinstance(controller, spec.Mrac):
+        return mrac_controller(controller, sample_time, plant)
+    if isinstance(controller, spec.SlidingMode):
+        return sliding_mode_controller(controller, sample_time)
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)
     return OpenLoopController(sample_time, plant.n_inputs, plant.n_outputs)

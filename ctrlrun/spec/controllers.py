@@ -7,7 +7,9 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, Field, model_validator
 
 from ctrlrun.spec.base import Coefficient, Finite, NonNegative, Positive, StrictModel, field_error
+from ctrlrun.spec.mrac import Mrac
 from ctrlrun.spec.plants import Root
+from ctrlrun.spec.sliding_mode import SlidingMode
 
 __all__ = [
     "TUNING_ALIASES",
@@ -723,5 +725,5 @@ from ctrlrun.spec.computed_torque import ComputedTorque  # noqa: E402  (families
 from ctrlrun.spec.gain_schedule import GainSchedule  # noqa: E402  built on the models above)
 
 Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc | GainSchedule
-                       | ComputedTorque,
+                       | ComputedTorque | Mrac | SlidingMode,
                        Field(discriminator="kind")]

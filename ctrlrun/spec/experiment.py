@@ -23,15 +23,18 @@ from ctrlrun.spec.controllers import (
     Controller,
     Lqr,
     Mpc,
+    Mrac,
     Nmpc,
     OpenLoop,
     Pid,
+    SlidingMode,
     StateFeedback,
     check_mpc_sizes,
     check_nmpc_sizes,
     check_state_feedback_sizes,
 )
 from ctrlrun.spec.gain_schedule import GainSchedule, check_schedule_variable
+from ctrlrun.spec.mrac import MRAC_METRICS
 from ctrlrun.spec.plants import (
     DcMotor,
     FirstOrder,
@@ -48,6 +51,7 @@ from ctrlrun.spec.plants import (
     sample_time_of,
 )
 from ctrlrun.spec.signals import Disturbance, Noise, Reference, Step
+from ctrlrun.spec.sliding_mode import SLIDING_MODE_METRICS
 from ctrlrun.spec.sweep import Sweep, check_sweep
 
 __all__ = [
@@ -100,8 +104,13 @@ MPC_KINDS = ("mpc", "nmpc")
 SCHEDULE_METRICS = ("schedule_min_gain_margin_db", "schedule_min_phase_margin_deg")
 #: |r − y| over the whole run (RMS and largest), with a ``kind: trajectory`` reference.
 TRACKING_METRICS = ("tracking_error_rms", "tracking_error_max")
+#: Metrics only one controller kind has (MPC's above, the adaptive and switching laws', a
+#: gain schedule's frozen-point margins).
+_KIND_METRICS = {**dict.fromkeys(MRAC_METRICS, "mrac"),
+                 **dict.fromkeys(SLIDING_MODE_METRICS, "sliding_mode"),
+                 **dict.fromkeys(SCHEDULE_METRICS, "gain_schedule")}
 CHECK_METRICS = (STEP_METRICS + MARGIN_METRICS + STABILITY_CHECKS + MPC_METRICS
-                 + SCHEDULE_METRICS + TRACKING_METRICS)
+                 + TRACKING_METRICS + tuple(_KIND_METRICS))
 # Metrics of the control signal; the other step metrics belong to an output.
 CONTROL_METRICS = ("max_abs_control", "control_energy")
 _OUTPUT_METRICS = (*(m for m in STEP_METRICS if m not in CONTROL_METRICS), *TRACKING_METRICS)
@@ -110,7 +119,8 @@ CHANNEL_METRIC_PATTERN = (rf"^(y[1-9][0-9]*\.({'|'.join(_OUTPUT_METRICS)})"
                           rf"|u[1-9][0-9]*\.({'|'.join(CONTROL_METRICS)}))$")
 FIGURES = ("response", "control", "error", "pid_terms", "states", "estimation_error",
            "bode", "nyquist", "root_locus", "pole_zero", "closed_loop_step", "mpc_predictions",
-           "solve_times")
+           "solve_times", "parameter_convergence", "model_following", "lyapunov_function",
+           "sliding_surface")
 
 
 class Simulation(StrictModel):
@@ -312,18 +322,19 @@ class Experiment(StrictModel):
                 raise field_error(f"checks.{index}.metric", f"expected a controller that "
                                   f"solves every sample ({' or '.join(MPC_KINDS)}) for "
                                   f"{check.metric}, got kind {self.controller.kind}")
-            if check.metric in SCHEDULE_METRICS and not isinstance(self.controller,
-                                                                   GainSchedule):
-                raise field_error(f"checks.{index}.metric", f"expected kind gain_schedule for "
-                                  f"{check.metric} (its frozen-point table), got kind "
-                                  f"{self.controller.kind}")
-        if isinstance(self.controller, Pid | GainSchedule) and (n_inputs, n_outputs) != (1, 1):
+            owner = _KIND_METRICS.get(check.metric, self.controller.kind)
+            if owner != self.controller.kind:
+                raise field_error(f"checks.{index}.metric", f"expected controller kind {owner} "
+                                  f"for {check.metric}, got kind {self.controller.kind}")
+        siso_kinds = (Pid, GainSchedule, Mrac, SlidingMode)
+        if isinstance(self.controller, siso_kinds) and (n_inputs, n_outputs) != (1, 1):
             raise field_error(
                 "controller.kind",
                 f"expected a single-input single-output plant for {self.controller.kind}, got "
-                f"{n_inputs} inputs "
-                f"and {n_outputs} outputs",
+                f"{n_inputs} inputs and {n_outputs} outputs",
             )
+        if isinstance(self.controller, SlidingMode):
+            self._check_sliding_mode_plant()
         if isinstance(self.controller, Nmpc):
             self._check_nmpc()
         if isinstance(self.controller, GainSchedule):
@@ -432,6 +443,19 @@ class Experiment(StrictModel):
                                       f"expected {what} name ({', '.join(names)}), got "
                                       f"{name!r}{hint}")
 
+
+    def _check_sliding_mode_plant(self) -> None:
+        """The law reads x and ẋ as the plant's first two states: the plant must name its
+        states (nonlinear or state space), at least two."""
+        plant = self.plant
+        if not isinstance(plant, NonlinearPlant | NonlinearLibraryPlant | StateSpacePlant):
+            raise field_error("controller.kind", f"expected a plant with named states x, x_dot "
+                              f"first (kind nonlinear or state_space) for sliding_mode, got "
+                              f"{getattr(plant, 'model', plant.kind)}")
+        if _order(plant) < 2:
+            raise field_error("controller.kind", f"expected a plant with states x, x_dot first "
+                              f"(second order or more) for sliding_mode, got {_order(plant)} "
+                              f"state")
 
     def _check_nmpc(self) -> None:
         """NMPC predicts with the plant's expressions: the plant must have them."""
