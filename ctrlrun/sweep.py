@@ -210,8 +210,9 @@ def build_sweep_folder(sweep: SweepResult, variants: Sequence[Variant], folder: 
     """Write the sweep folder's files into (temporary) ``folder``.
 
     variants.csv, sweep.json, report.md with its figures, and ``variants/<index>/``, a
-    full report of each variant ``which`` asks for (``failed`` by default: exit code 1; ``all``: every variant that
-    ran; ``none``). A variant's report re-runs it here (results are deterministic).
+    full report of each variant ``which`` asks for (``failed`` by default: exit code 1;
+    ``all``: every variant that ran; ``none``). A variant's report re-runs it here
+    (results are deterministic).
     """
     from ctrlrun.pipeline import run
     from ctrlrun.report import write_report
