@@ -19,6 +19,7 @@ from ctrlrun import __version__
 from ctrlrun.analysis.design import design_record, design_rows
 from ctrlrun.analysis.input_loop import input_loop_json
 from ctrlrun.analysis.loops import ExperimentLoops, analyze_loops
+from ctrlrun.analysis.periodic import is_periodic
 from ctrlrun.analysis.response import output_metrics
 from ctrlrun.analysis.solve_stats import SOLVE_METRICS, solve_log_document
 from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
@@ -219,7 +220,8 @@ def state_space_analysis(pipeline: Pipeline, stable: bool
         else:
             records["lyapunov"] = document
             flags["lyapunov_stable"] = document["positive_definite"]
-    if (plant.n_inputs == 1 and not pipeline.open_loop
+    # A multi-rate law is periodic: no single loop transfer function to take margins of.
+    if (plant.n_inputs == 1 and not pipeline.open_loop and not is_periodic(controller)
             and (controller.measures_state or plant.n_outputs > 1
                  or isinstance(controller, StateFeedbackController))):
         records["input_loop"] = input_loop_json(plant, controller, stable)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ctrlrun.analysis.delay_line import DENSE_ORDER, characteristic_zero_count, spectral_radius
+from ctrlrun.analysis.periodic import is_periodic, monodromy
 from ctrlrun.analysis.sampled_loop import (
     controller_transfer_function,
     minimal_plant,
@@ -76,6 +77,12 @@ def closed_loop_stability(plant: LinearPlant, controller: Controller) -> ClosedL
 def _stability(plant: LinearPlant, controller: Controller) -> ClosedLoopStability:
     h = controller.sample_time
     sampled = _sampled(plant, controller)
+    if is_periodic(controller):
+        n = controller.period_ticks
+        return _from_poles(np.linalg.eigvals(monodromy(sampled, controller)), n * h, "periodic",
+                           f"multi-rate law, periodic over {n} ticks of {h:g} s: the poles are "
+                           f"the eigenvalues of the loop's map over {n * h:g} s (monodromy "
+                           f"matrix), their s equivalents ln(z)/{n * h:g} s")
     Ac, _, Cc, Dc = controller.feedback_state_space()
     if sampled.n_augmented + Ac.shape[0] > DENSE_ORDER and not controller.measures_state:
         if not np.any(Dc) and not np.any(Cc):
@@ -103,7 +110,11 @@ def _sampled(plant: LinearPlant, controller: Controller) -> DiscretePlant:
 
 
 def _closed_loop(sampled: DiscretePlant, controller: Controller) -> np.ndarray:
-    """[[Ap + Bp Dc Cp, Bp Cc], [Bc Cp, Ac]]; Cp reads [y; x] for a state-measuring law."""
+    """[[Ap + Bp Dc Cp, Bp Cc], [Bc Cp, Ac]]; Cp reads [y; x] for a state-measuring law.
+
+    A multi-rate law gives the loop's map over its period (``periodic.monodromy``)."""
+    if is_periodic(controller):
+        return monodromy(sampled, controller)
     Ac, Bc, Cc, Dc = controller.feedback_state_space()
     Ap, Bp, Cp = sampled.augmented()
     if controller.measures_state:

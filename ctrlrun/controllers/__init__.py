@@ -18,6 +18,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ctrlrun.controllers.cascade import cascade_controller, measured_names
 from ctrlrun.controllers.mpc import MpcController, mpc_controller
 from ctrlrun.controllers.nmpc import NmpcController, nmpc_controller
 from ctrlrun.controllers.open_loop import OpenLoopController
@@ -27,6 +28,7 @@ from ctrlrun.plants.linear import LinearPlant
 from ctrlrun.plants.nonlinear_model import NonlinearModel
 from ctrlrun.sim.ops import Ops
 from ctrlrun.spec import controllers as spec
+from ctrlrun.spec.cascade import Cascade
 
 __all__ = ["Controller", "MpcController", "NmpcController", "OpenLoopController", "PidController",
            "StateFeedbackController", "build_controller", "proportional_controller"]
@@ -72,6 +74,8 @@ def build_controller(controller: spec.Controller, sample_time: float, plant: Lin
         return nmpc_controller(controller, model, sample_time, preview, model_steps)
     if isinstance(controller, spec.Pid):
         return pid_controller(controller, sample_time)
+    if isinstance(controller, Cascade):
+        return cascade_controller(controller, measured_names(plant, model))
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)
     return OpenLoopController(sample_time, plant.n_inputs, plant.n_outputs)

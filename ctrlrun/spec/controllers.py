@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import TYPE_CHECKING, Annotated, Literal, Union
 
 from pydantic import AfterValidator, Field, model_validator
 
 from ctrlrun.spec.base import Coefficient, Finite, NonNegative, Positive, StrictModel, field_error
 from ctrlrun.spec.plants import Root
+
+if TYPE_CHECKING:
+    from ctrlrun.spec.cascade import Cascade
 
 __all__ = [
     "TUNING_ALIASES",
@@ -719,5 +722,6 @@ def check_nmpc_sizes(controller: Nmpc, n_states: int, n_inputs: int) -> None:
         _expect_length("controller.constraints.x.max", bounds.max, n_states, "one per state")
 
 
-Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc,
+# "Cascade" (spec/cascade.py, whose loops are Pid models) is resolved where Experiment is.
+Controller = Annotated[Union[Pid, OpenLoop, Lqr, StateFeedback, Mpc, Nmpc, "Cascade"],
                        Field(discriminator="kind")]

@@ -18,6 +18,7 @@ from ctrlrun.spec.budget import (
     memory_limit_bytes,
     run_size,
 )
+from ctrlrun.spec.cascade import Cascade, check_cascade_measures, measurable_names
 from ctrlrun.spec.controllers import (
     Controller,
     Lqr,
@@ -299,14 +300,18 @@ class Experiment(StrictModel):
                 raise field_error(f"checks.{index}.metric", f"expected a controller that "
                                   f"solves every sample ({' or '.join(MPC_KINDS)}) for "
                                   f"{check.metric}, got kind {self.controller.kind}")
-        if isinstance(self.controller, Pid) and (n_inputs, n_outputs) != (1, 1):
+        if isinstance(self.controller, Pid | Cascade) and (n_inputs, n_outputs) != (1, 1):
             raise field_error(
                 "controller.kind",
-                f"expected a single-input single-output plant for pid, got {n_inputs} inputs "
+                f"expected a single-input single-output plant for {self.controller.kind}, got "
+                f"{n_inputs} inputs "
                 f"and {n_outputs} outputs",
             )
         if isinstance(self.controller, Nmpc):
             self._check_nmpc()
+        if isinstance(self.controller, Cascade):
+            names = measurable_names(self.plant, _order(self.plant))
+            check_cascade_measures(self.controller, names)
         if not isinstance(self.plant, NonlinearPlant | NonlinearLibraryPlant):
             self._check_linear_simulation()
         if isinstance(self.controller, Lqr | StateFeedback | Mpc):
