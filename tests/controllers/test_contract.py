@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ctrlrun.controllers import OpenLoopController, PidController
+from ctrlrun.controllers.cascade import CascadeController, CascadeLoop
 from ctrlrun.controllers.mpc import mpc_controller
 from ctrlrun.controllers.relay import RelayController
 from ctrlrun.controllers.state_feedback import state_feedback_controller
@@ -25,6 +26,11 @@ FAMILIES = {
     "pid": PidController(2.0, 1.0, 0.3, 1.0, 0.0, 0.02, -3.0, 3.0, "clamping", 1.0, 0.02),
     "pid-back-calculation": PidController(2.0, 1.0, 0.0, 0.5, 0.0, 0.0, -1.0, 1.0,
                                           "back_calculation", 0.5, 0.02),
+    "cascade-one-rate": CascadeController((  # outer on y, inner on x2 of [y; x1; x2]
+        CascadeLoop("outer", 0, 1, PidController(1.0, 0.5, 0.1, 1.0, 0.0, 0.02, -2.0, 2.0,
+                                                 "clamping", 1.0, 0.02)),
+        CascadeLoop("inner", 2, 1, PidController(0.5, 0.0, 0.0, 1.0, 0.0, 0.0, -3.0, 3.0,
+                                                 "clamping", 1.0, 0.02))), 0.02, 3),
     "open_loop": OpenLoopController(0.02),
     "relay": RelayController(1.0, 0.05, 0.02),
     "lqr": state_feedback_controller(Lqr(kind="lqr", Q=[1.0, 1.0], R=[1.0], tracking="nbar"),
