@@ -36,4 +36,9 @@ reference:
 simulation: {duration: 1.0, dt: 0.001}
 checks:
   - {metric: closed_loop_stable}
+  - {metric: lyapunov_stable}
+  - {metric: rise_time, max: 0.2}
+  - {metric: overshoot_percent, max: 20}
+  - {metric: steady_state_error, min: -0.001, max: 0.001}
+  - {metric: iae, max: 0.17}
 report: {figures: [response, control, states], formats: [png]}

@@ -19,6 +19,7 @@ import numpy as np
 
 from ctrlrun.analysis.delay_line import DENSE_ORDER
 from ctrlrun.analysis.lyapunov import lyapunov, lyapunov_json
+from ctrlrun.analysis.periodic import is_periodic
 from ctrlrun.analysis.stability import closed_loop_matrix
 from ctrlrun.analysis.structure import structure, structure_json
 from ctrlrun.controllers import Controller
@@ -75,6 +76,10 @@ def _lyapunov_document(plant: LinearPlant, controller: Controller, open_loop: bo
         kept = "every plant state" if controller.measures_state else "minimal plant"
         label = (f"sampled closed loop at h = {h:g} s (plant, dead-time register, controller "
                  f"states; {kept})")
+        if is_periodic(controller):
+            n = controller.period_ticks
+            label = (f"multi-rate closed loop's map over its period, {n} ticks of h = {h:g} s "
+                     f"(monodromy matrix; plant, dead-time register, controller states)")
     if matrix.shape[0] > DENSE_ORDER:
         return None, (f"Lyapunov's equation is not solved for {matrix.shape[0]} states (more "
                       f"than {DENSE_ORDER}, a long dead-time register): closed_loop_stable gives "
