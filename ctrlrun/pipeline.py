@@ -16,6 +16,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ctrlrun import __version__
+from ctrlrun.analysis.cascade_record import PERIODIC_NOTE, cascade_document
 from ctrlrun.analysis.design import design_record, design_rows
 from ctrlrun.analysis.input_loop import input_loop_json
 from ctrlrun.analysis.loops import ExperimentLoops, analyze_loops
@@ -34,6 +35,7 @@ from ctrlrun.controllers import (
     StateFeedbackController,
     proportional_controller,
 )
+from ctrlrun.controllers.cascade import CascadeController
 from ctrlrun.errors import SimulationDivergedError
 from ctrlrun.plants.nonlinear import (
     EQUILIBRIUM_TOLERANCE,
@@ -99,6 +101,8 @@ def run(
         "simulation": _simulation_record(pipeline, trajectory),
         **design_records(pipeline),
     }
+    if isinstance(pipeline.controller, CascadeController):
+        analysis["cascade"] = cascade_document(pipeline.controller, trajectory)
     check_values = dict(metrics.values)
     solve_log = getattr(pipeline.controller, "solve_log", None)
     if solve_log is not None:
@@ -121,6 +125,8 @@ def run(
     else:
         if pipeline.open_loop:
             reason = "no feedback loop (open-loop experiment)"
+        elif is_periodic(pipeline.controller):
+            reason = PERIODIC_NOTE
         elif pipeline.controller.measures_state:
             reason = STATE_READ_REASON
         else:
@@ -405,6 +411,8 @@ def _controller_rows(pipeline: Pipeline) -> tuple[tuple[str, str], ...]:
             rows.append(("tracking time Tt", f"{controller.tracking_time_constant:.6g} s"))
     if isinstance(controller, StateFeedbackController):
         rows += design_rows(controller)
+    if isinstance(controller, CascadeController):
+        rows += controller.rows()
     if isinstance(controller, MpcController):
         rows += _mpc_rows(pipeline, controller)
     if isinstance(controller, NmpcController):
@@ -485,6 +493,8 @@ def _column_names(prefix: str, count: int) -> list[str]:
 
 
 def _limits(controller: Controller) -> tuple[float | None, float | None]:
+    if isinstance(controller, CascadeController):
+        controller = controller.loops[-1].pid  # the innermost loop drives the plant
     if not isinstance(controller, PidController | StateFeedbackController):
         return (None, None)
     low, high = controller.output_min, controller.output_max

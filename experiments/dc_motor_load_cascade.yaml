@@ -34,4 +34,4 @@ checks:
   - {metric: iae, max: 0.0006}
   - {metric: itae, max: 0.0001}
   - {metric: steady_state_error, min: -0.0001, max: 0.0001}
-report: {figures: [response, control, states], formats: [png]}
+report: {figures: [response, control, states, cascade_loops], formats: [png]}

@@ -41,4 +41,4 @@ checks:
   - {metric: overshoot_percent, max: 20}
   - {metric: steady_state_error, min: -0.001, max: 0.001}
   - {metric: iae, max: 0.17}
-report: {figures: [response, control, states], formats: [png]}
+report: {figures: [response, control, states, cascade_loops], formats: [png]}

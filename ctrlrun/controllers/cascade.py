@@ -31,13 +31,14 @@ _PID_STATES = PidController.n_states
 
 @dataclass(frozen=True)
 class CascadeLoop:
-    """One loop: its PID (at its own period), the index of [y; x] it measures and its
-    period in ticks of the fastest loop."""
+    """One loop: its PID (at its own period), the index of [y; x] it measures (named
+    ``signal``) and its period in ticks of the fastest loop."""
 
     name: str
     measure: int
     every: int
     pid: PidController
+    signal: str = ""
 
 
 @dataclass(frozen=True)
@@ -160,13 +161,29 @@ class CascadeController:
         return A[np.ix_(keep, keep)], B[keep], C[:, keep], D
 
 
+    def rows(self) -> list[tuple[str, str]]:
+        """The report's controller rows: one per loop, outermost first."""
+        rows = [("loops", "outermost first; each output is the next loop's reference")]
+        for loop in self.loops:
+            pid = loop.pid
+            rows.append((f"{loop.name} loop", (
+                f"measures {loop.signal or f'[y; x][{loop.measure}]'}, every {pid.sample_time:g} s "
+                f"({1 / pid.sample_time:g} Hz, {loop.every} tick(s)); kp {pid.kp:.6g}, ki "
+                f"{pid.ki:.6g}, kd {pid.kd:.6g}, Tf {pid.filter_time_constant:.6g} s; output "
+                f"limits [{pid.output_min:g}, {pid.output_max:g}], {pid.anti_windup}")))
+        rows.append(("discretisation", "each PID at its own period (forward-Euler integral, "
+                     "backward-difference filtered derivative); outer outputs held between "
+                     "their samples"))
+        return rows
+
+
 def cascade_controller(spec: CascadeSpec, measurable: tuple[str, ...]) -> CascadeController:
     """The numeric cascade of a spec; ``measurable`` names the entries of [y; x]."""
     fastest = spec.sample_time
     loops = tuple(
         CascadeLoop(name=loop.name, measure=measurable.index(loop.measure),
                     every=round(loop.sample_time / fastest),
-                    pid=pid_controller(loop, loop.sample_time))
+                    pid=pid_controller(loop, loop.sample_time), signal=loop.measure)
         for loop in spec.loops)
     return CascadeController(loops=loops, sample_time=fastest, n_measured=len(measurable))
 

@@ -16,6 +16,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from ctrlrun.report.cascade_figures import CASCADE_FIGURES
 from ctrlrun.report.figure_parts import (
     TIME_LABEL,
     draw_constraint,
@@ -319,3 +320,4 @@ def _loop_figure(name: str) -> Callable[[Result], Figure]:
 FIGURES.update({name: _loop_figure(name) for name in
                 ("bode", "nyquist", "root_locus", "pole_zero", "closed_loop_step")})
 FIGURES.update(MPC_FIGURES)
+FIGURES.update(CASCADE_FIGURES)

@@ -221,3 +221,25 @@ def test_cli_cascade_input_errors_exit_2_with_their_position(tmp_path, loops, fi
     assert result.exit_code == 2, result.output
     assert result.stderr.splitlines()[0].split("/")[-1] == first_line
     assert "Traceback" not in result.output
+
+
+def test_cascade_record_per_loop_and_no_margins_for_a_periodic_law():
+    # Reference: the record's tracking and saturation figures recomputed from
+    # timeseries.csv's columns; margins: none for the periodic law (its reason says so),
+    # the input loop's for the time-invariant one-rate law.
+    result = run(_experiment(_loops(), checks=[{"metric": "phase_margin_deg", "min": 30}]))
+    signals, loops = result.timeseries.signals, result.analysis["cascade"]["loops"]
+    for name, every, limit in (("position", 4, 10), ("velocity", 2, 5), ("current", 1, 24)):
+        error = signals[f"{name}_ref"] - signals[f"{name}_y"]
+        assert loops[name]["ticks_per_sample"] == every
+        assert loops[name]["tracking_error_rms"] == pytest.approx(np.sqrt(np.mean(error**2)))
+        assert loops[name]["saturated_percent"] == pytest.approx(
+            100 * np.mean(np.abs(signals[f"{name}_u"]) >= limit))
+    assert loops["velocity"]["saturated_percent"] > 10
+    margin, = result.checks
+    assert not margin.passed and "law is periodic" in margin.note
+    assert "input_loop" not in result.analysis
+    assert "periodic" in result.analysis["closed_loop"]["note"]
+    one_rate = run(_experiment(_loops(0.001, 0.001, 0.001)))
+    assert one_rate.analysis["closed_loop"]["method"] == "eigenvalues"
+    assert one_rate.analysis["input_loop"]["margins"]["phase_margin_deg"] > 0
