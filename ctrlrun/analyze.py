@@ -48,6 +48,8 @@ def analyze_inputs(
     if poly is not None:
         return "polynomial", _polynomial(poly, param), None
     if file is not None:
+        from ctrlrun.analysis.cascade_record import PERIODIC_NOTE
+        from ctrlrun.analysis.periodic import is_periodic
         from ctrlrun.analysis.stability import closed_loop_stability
         from ctrlrun.compile import compile_experiment
         from ctrlrun.pipeline import (
@@ -69,7 +71,8 @@ def analyze_inputs(
         records, _, _ = state_space_analysis(pipeline, stability.stable)
         records.update(design_records(pipeline))
         if loops is None:
-            reason = (STATE_READ_REASON if pipeline.controller.measures_state
+            reason = (PERIODIC_NOTE if is_periodic(pipeline.controller)
+                      else STATE_READ_REASON if pipeline.controller.measures_state
                       else "MIMO plant: no SISO loop to analyse")
             return experiment.name, {"notes": [*linearized, reason], "stable": stability.stable,
                                      "closed_loop": closed_loop_record(pipeline, stability),

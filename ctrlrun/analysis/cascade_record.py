@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ctrlrun.controllers.cascade import CascadeController
-from ctrlrun.sim.engine import Trajectory
+
+if TYPE_CHECKING:
+    from ctrlrun.sim.engine import Trajectory
 
 __all__ = ["cascade_document"]
 
