@@ -102,7 +102,7 @@ def run(
         **design_records(pipeline),
     }
     if isinstance(pipeline.controller, CascadeController):
-        analysis["cascade"] = cascade_document(pipeline.controller, trajectory)
+        analysis["cascade"] = cascade_document(pipeline.controller, trajectory, pipeline.plant)
     check_values = dict(metrics.values)
     solve_log = getattr(pipeline.controller, "solve_log", None)
     if solve_log is not None:

@@ -105,11 +105,12 @@ class CascadeController:
         return (ops.vertcat(*pid_next, *held_next, *ticks_next), ops.vertcat(reference),
                 ops.vertcat(*internals))
 
-    def phase_laws(self) -> list[Law]:
+    def phase_laws(self, reference: bool = False) -> list[Law]:
         """The linear law (saturation ignored, r = 0) at each tick of one period.
 
         Law k maps [y; x] to u and the state without the countdowns, ζ = [PID states;
         held outputs], at tick k mod ``period_ticks``: ζ⁺ = A ζ + B m, u = C ζ + D m.
+        With ``reference`` the input is [m; r] (B and D get r's column last).
         Evaluated from ``step`` itself at unit vectors: the unsaturated step is linear.
         """
         unbounded = replace(self, loops=tuple(
@@ -121,16 +122,19 @@ class CascadeController:
         for k in range(self.period_ticks):
             ticks = np.array([k % loop.every for loop in self.loops], dtype=float)
 
-            def evaluate(zeta: np.ndarray, m: np.ndarray, ticks: np.ndarray = ticks
-                         ) -> np.ndarray:
-                z_next, u, _ = unbounded.step(np.concatenate([zeta, ticks]), np.zeros(1), m,
+            def evaluate(zeta: np.ndarray, m: np.ndarray, r: float = 0.0,
+                         ticks: np.ndarray = ticks) -> np.ndarray:
+                z_next, u, _ = unbounded.step(np.concatenate([zeta, ticks]), np.array([r]), m,
                                               NUMPY)
                 return np.concatenate([np.asarray(z_next, float)[:kept], np.asarray(u, float)])
 
-            columns = [evaluate(e, np.zeros(self.n_measured)) for e in np.eye(kept)]
-            inputs = [evaluate(np.zeros(kept), e) for e in np.eye(self.n_measured)]
+            nm = self.n_measured
+            columns = [evaluate(e, np.zeros(nm)) for e in np.eye(kept)]
+            inputs = [evaluate(np.zeros(kept), e) for e in np.eye(nm)]
+            if reference:
+                inputs.append(evaluate(np.zeros(kept), np.zeros(nm), 1.0))
             state = np.array(columns).T.reshape(kept + 1, kept)
-            measured = np.array(inputs).T.reshape(kept + 1, self.n_measured)
+            measured = np.array(inputs).T.reshape(kept + 1, len(inputs))
             laws.append((state[:kept], measured[:kept], state[kept:], measured[kept:]))
         # A state no phase moves (the integrator of a loop without ki) is never excited:
         # dropped, as pid.py drops it (it would count as a pole at z = 1).

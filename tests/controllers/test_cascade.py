@@ -243,3 +243,49 @@ def test_cascade_record_per_loop_and_no_margins_for_a_periodic_law():
     one_rate = run(_experiment(_loops(0.001, 0.001, 0.001)))
     assert one_rate.analysis["closed_loop"]["method"] == "eigenvalues"
     assert one_rate.analysis["input_loop"]["margins"]["phase_margin_deg"] > 0
+
+
+def test_innermost_loop_margins_equal_python_control_on_the_zoh_current_plant():
+    # Reference: python-control's margin of L = C(z)·P(z), P the ZOH (c2d) of the motor from
+    # voltage to current at 1 ms, C(z) = kp + ki·h/(z − 1) (the PI, forward-Euler integral).
+    # Its phase crosses −180° only at the Nyquist frequency π/h, where L is real: there
+    # GM = 1/|L(−1)| (python-control's margin reports a spurious crossing at ω = 0 instead).
+    import control
+
+    result = run(_experiment(_loops()))
+    current = result.analysis["cascade"]["loops"]["current"]
+    A, B = _motor_matrices()
+    plant = control.c2d(control.ss(A, B, [[0, 0, 1]], 0), 0.001, "zoh")
+    pi = control.tf([1.2, -1.2 + 600 * 0.001], [1, -1], 0.001)  # kp + ki·h/(z − 1)
+    loop = control.minreal(pi * control.tf(plant), verbose=False)
+    _, pm, _, wc = control.margin(loop)
+    assert current["phase_margin_deg"] == pytest.approx(pm, abs=0.01)
+    assert current["gain_margin_db"] == pytest.approx(-20 * np.log10(abs(loop(-1.0))),
+                                                      abs=0.01)
+    assert current["gain_crossover_rad_s"] == pytest.approx(wc, rel=1e-3)
+
+
+def test_velocity_loop_plant_is_the_current_loop_closed_as_the_engine_runs_it():
+    # Reference: the engine running the current loop alone with a constant reference v
+    # (what the velocity loop holds for its 2 ms), speed read every 2nd tick, against the
+    # step response of the lifted plant loop_plant gives the velocity loop.
+    from ctrlrun.analysis.periodic import loop_plant
+
+    A, B = _motor_matrices()
+    plant = LinearPlant(A=A, B=B, C=np.array([[1.0, 0.0, 0.0]]), D=np.zeros((1, 1)),
+                        x0=np.zeros(3), state_names=("angle", "speed", "current"))
+    cascade = build_controller(_experiment(_loops(limits=False)).controller, 0.001, plant)
+    lifted = loop_plant(discretize(plant, 0.001), cascade, 1)
+    assert lifted.dt == pytest.approx(0.002)
+    n, v = 40, 0.7
+    signals = SampledSignals(t=np.arange(n) * 0.001, r=np.full((1, n), v),
+                             d_in=np.zeros((1, n)), d_out=np.zeros((1, n)),
+                             noise=np.zeros((1, n)), r_before=np.zeros(1))
+    inner = CascadeController(cascade.loops[2:], 0.001, cascade.n_measured)
+    speed = simulate(discretize(plant, 0.001), plant.x0, inner, signals, backend="python").x[1]
+    s, lifted_speed = np.zeros(lifted.n_states), []
+    for _ in range(n // 2):
+        lifted_speed.append(float((lifted.C @ s)[0]))
+        s = lifted.A @ s + lifted.B[:, 0] * v
+    np.testing.assert_allclose(lifted_speed, speed[::2], rtol=1e-9, atol=1e-12)
+    assert abs(speed[-1]) > 0.1  # the current loop does drive the motor
