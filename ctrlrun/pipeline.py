@@ -345,13 +345,10 @@ def resolved_experiment(experiment: Experiment, controller: Controller) -> dict[
     settings = data["controller"]
     settings["sample_time"] = controller.sample_time
     if isinstance(controller, PidController):
-        if settings["form"] == "parallel":
-            settings.update(ki=controller.ki, kd=controller.kd)
-        derivative = settings["derivative"]
-        derivative.pop("filter_coefficient", None)
-        derivative["filter_time_constant"] = controller.filter_time_constant
-        settings["setpoint_weight"]["c"] = controller.c
-        settings["tracking_time_constant"] = controller.tracking_time_constant
+        _resolve_pid(settings, controller)
+    if isinstance(controller, CascadeController):
+        for loop_settings, loop in zip(settings["loops"], controller.loops, strict=True):
+            _resolve_pid(loop_settings, loop.pid)
     if isinstance(controller, NmpcController) and controller.integrator_substeps is not None:
         settings["integrator_substeps"] = controller.integrator_substeps
     if isinstance(controller, StateFeedbackController) and controller.design is not None:
@@ -361,6 +358,17 @@ def resolved_experiment(experiment: Experiment, controller: Controller) -> dict[
             gains["L"] = design.observer.L.tolist()
         settings["gains"] = gains
     return data
+
+
+def _resolve_pid(settings: dict[str, Any], controller: PidController) -> None:
+    """A PID's settings with its derived gains, filter and tracking time filled in."""
+    if settings["form"] == "parallel":
+        settings.update(ki=controller.ki, kd=controller.kd)
+    derivative = settings["derivative"]
+    derivative.pop("filter_coefficient", None)
+    derivative["filter_time_constant"] = controller.filter_time_constant
+    settings["setpoint_weight"]["c"] = controller.c
+    settings["tracking_time_constant"] = controller.tracking_time_constant
 
 
 def _timeseries(pipeline: Pipeline, trajectory: Trajectory) -> Timeseries:

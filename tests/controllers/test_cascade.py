@@ -289,3 +289,15 @@ def test_velocity_loop_plant_is_the_current_loop_closed_as_the_engine_runs_it():
         s = lifted.A @ s + lifted.B[:, 0] * v
     np.testing.assert_allclose(lifted_speed, speed[::2], rtol=1e-9, atol=1e-12)
     assert abs(speed[-1]) > 0.1  # the current loop does drive the motor
+
+
+def test_resolved_cascade_runs_again_to_the_same_loop():
+    # Reference: the run of the experiment itself; experiment.resolved.yaml's cascade (every
+    # loop's derived ki, kd, filter and tracking times written out) must give the same u.
+    from ctrlrun.spec.experiment import Experiment
+
+    first = run(_experiment(_loops(), duration=0.1))
+    loops = first.resolved["controller"]["loops"]
+    assert loops[0]["ki"] == 0.0 and loops[1]["tracking_time_constant"] == pytest.approx(0.05)
+    again = run(Experiment.model_validate(first.resolved))
+    np.testing.assert_array_equal(again.timeseries.signals["u"], first.timeseries.signals["u"])
