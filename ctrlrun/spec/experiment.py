@@ -304,8 +304,7 @@ class Experiment(StrictModel):
             raise field_error(
                 "controller.kind",
                 f"expected a single-input single-output plant for {self.controller.kind}, got "
-                f"{n_inputs} inputs "
-                f"and {n_outputs} outputs",
+                f"{n_inputs} inputs and {n_outputs} outputs",
             )
         if isinstance(self.controller, Nmpc):
             self._check_nmpc()

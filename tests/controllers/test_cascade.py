@@ -301,3 +301,22 @@ def test_resolved_cascade_runs_again_to_the_same_loop():
     assert loops[0]["ki"] == 0.0 and loops[1]["tracking_time_constant"] == pytest.approx(0.05)
     again = run(Experiment.model_validate(first.resolved))
     np.testing.assert_array_equal(again.timeseries.signals["u"], first.timeseries.signals["u"])
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"name": "position"}, "expected a name not used by another loop, got 'position' twice"),
+    ({"tuning": {"method": "simc"}, "kp": None, "ki": None},
+     "expected gains in a cascade loop"),
+], ids=["duplicate-name", "tuning"])
+def test_cascade_spec_refuses_duplicate_names_and_tuning(change, message):
+    loops = _loops()
+    loops[1] = {key: value for key, value in {**loops[1], **change}.items() if value is not None}
+    with pytest.raises(ValueError, match=message):
+        _experiment(loops)
+
+
+def test_cascade_sample_time_is_the_fastest_loops():
+    assert _experiment(_loops()).controller.sample_time == 0.001
+    with pytest.raises(ValueError, match="expected the fastest loop's sample time"):
+        make_experiment(plant=MOTOR, simulation={"duration": 0.1, "dt": 0.001},
+                        controller={"kind": "cascade", "loops": _loops(), "sample_time": 0.002})
