@@ -320,3 +320,15 @@ def test_cascade_sample_time_is_the_fastest_loops():
     with pytest.raises(ValueError, match="expected the fastest loop's sample time"):
         make_experiment(plant=MOTOR, simulation={"duration": 0.1, "dt": 0.001},
                         controller={"kind": "cascade", "loops": _loops(), "sample_time": 0.002})
+
+
+def test_loop_crossovers_are_ordered_and_near_their_continuous_design_values():
+    # Reference (continuous closed forms of the design, inner loops ideal): current loop
+    # kp/L = 600 rad/s, velocity loop kp·Kt/J = 100 rad/s, position loop kp = 20 rad/s
+    # (P on an integrator). Sampling and the real inner loops move them by < 25 %.
+    loops = run(_experiment(_loops())).analysis["cascade"]["loops"]
+    crossover = {name: loops[name]["gain_crossover_rad_s"] for name in loops}
+    assert crossover["position"] < crossover["velocity"] < crossover["current"]
+    for name, design in (("current", 1.2 / L), ("velocity", 10 * KT / J), ("position", 20.0)):
+        assert crossover[name] == pytest.approx(design, rel=0.25)
+        assert loops[name]["closed_loop_stable"] and loops[name]["phase_margin_deg"] > 45
