@@ -16,6 +16,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ctrlrun import __version__
+from ctrlrun.analysis.cascade_record import PERIODIC_NOTE, cascade_document
 from ctrlrun.analysis.design import design_record, design_rows
 from ctrlrun.analysis.input_loop import input_loop_json
 from ctrlrun.analysis.loops import ExperimentLoops, analyze_loops
@@ -25,6 +26,7 @@ from ctrlrun.analysis.nonlinear_law import (
     no_linear_law_reason,
     stability_argument,
 )
+from ctrlrun.analysis.periodic import is_periodic
 from ctrlrun.analysis.response import output_metrics
 from ctrlrun.analysis.solve_stats import SOLVE_METRICS, solve_log_document
 from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
@@ -43,6 +45,7 @@ from ctrlrun.controllers import (
     StateFeedbackController,
     proportional_controller,
 )
+from ctrlrun.controllers.cascade import CascadeController
 from ctrlrun.errors import SimulationDivergedError
 from ctrlrun.frozen_points import schedule_record
 from ctrlrun.plants.nonlinear import (
@@ -112,6 +115,8 @@ def run(
         "simulation": _simulation_record(pipeline, trajectory),
         **(design_records(pipeline) if linear else {}),
     }
+    if isinstance(pipeline.controller, CascadeController):
+        analysis["cascade"] = cascade_document(pipeline.controller, trajectory, pipeline.plant)
     check_values = dict(metrics.values)
     if "schedule" in analysis:
         check_values.update({k: analysis["schedule"][k] for k in SCHEDULE_METRICS})
@@ -138,6 +143,8 @@ def run(
     else:
         if pipeline.open_loop:
             reason = "no feedback loop (open-loop experiment)"
+        elif is_periodic(pipeline.controller):
+            reason = PERIODIC_NOTE
         elif stability is None:
             reason = no_linear_law_reason(experiment.controller.kind)
         elif pipeline.controller.measures_state:
@@ -246,7 +253,8 @@ def state_space_analysis(pipeline: Pipeline, stable: bool
         else:
             records["lyapunov"] = document
             flags["lyapunov_stable"] = document["positive_definite"]
-    if (plant.n_inputs == 1 and not pipeline.open_loop
+    # A multi-rate law is periodic: no single loop transfer function to take margins of.
+    if (plant.n_inputs == 1 and not pipeline.open_loop and not is_periodic(controller)
             and (controller.measures_state or plant.n_outputs > 1
                  or isinstance(controller, StateFeedbackController))):
         records["input_loop"] = input_loop_json(plant, controller, stable)
@@ -366,13 +374,10 @@ def resolved_experiment(experiment: Experiment, controller: Controller) -> dict[
     settings = data["controller"]
     settings["sample_time"] = controller.sample_time
     if isinstance(controller, PidController):
-        if settings["form"] == "parallel":
-            settings.update(ki=controller.ki, kd=controller.kd)
-        derivative = settings["derivative"]
-        derivative.pop("filter_coefficient", None)
-        derivative["filter_time_constant"] = controller.filter_time_constant
-        settings["setpoint_weight"]["c"] = controller.c
-        settings["tracking_time_constant"] = controller.tracking_time_constant
+        _resolve_pid(settings, controller)
+    if isinstance(controller, CascadeController):
+        for loop_settings, loop in zip(settings["loops"], controller.loops, strict=True):
+            _resolve_pid(loop_settings, loop.pid)
     if isinstance(controller, NmpcController) and controller.integrator_substeps is not None:
         settings["integrator_substeps"] = controller.integrator_substeps
     if isinstance(controller, StateFeedbackController) and controller.design is not None:
@@ -382,6 +387,17 @@ def resolved_experiment(experiment: Experiment, controller: Controller) -> dict[
             gains["L"] = design.observer.L.tolist()
         settings["gains"] = gains
     return data
+
+
+def _resolve_pid(settings: dict[str, Any], controller: PidController) -> None:
+    """A PID's settings with its derived gains, filter and tracking time filled in."""
+    if settings["form"] == "parallel":
+        settings.update(ki=controller.ki, kd=controller.kd)
+    derivative = settings["derivative"]
+    derivative.pop("filter_coefficient", None)
+    derivative["filter_time_constant"] = controller.filter_time_constant
+    settings["setpoint_weight"]["c"] = controller.c
+    settings["tracking_time_constant"] = controller.tracking_time_constant
 
 
 def _timeseries(pipeline: Pipeline, trajectory: Trajectory) -> Timeseries:
@@ -432,6 +448,8 @@ def _controller_rows(pipeline: Pipeline) -> tuple[tuple[str, str], ...]:
             rows.append(("tracking time Tt", f"{controller.tracking_time_constant:.6g} s"))
     if isinstance(controller, StateFeedbackController):
         rows += design_rows(controller)
+    if isinstance(controller, CascadeController):
+        rows += controller.rows()
     if isinstance(controller, MpcController):
         rows += _mpc_rows(pipeline, controller)
     if isinstance(controller, NmpcController | ComputedTorqueController | MracController
@@ -513,6 +531,8 @@ def _column_names(prefix: str, count: int) -> list[str]:
 
 
 def _limits(controller: Controller) -> tuple[float | None, float | None]:
+    if isinstance(controller, CascadeController):
+        controller = controller.loops[-1].pid  # the innermost loop drives the plant
     if not isinstance(controller, PidController | StateFeedbackController):
         return (None, None)
     low, high = controller.output_min, controller.output_max

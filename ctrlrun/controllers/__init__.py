@@ -20,6 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ctrlrun.controllers.cascade import cascade_controller, measured_names
 from ctrlrun.controllers.computed_torque import ComputedTorqueController, computed_torque_controller
 from ctrlrun.controllers.gain_schedule import (
     GainScheduleController,
@@ -37,7 +38,12 @@ from ctrlrun.plants.linear import LinearPlant
 from ctrlrun.plants.nonlinear_model import NonlinearModel
 from ctrlrun.sim.ops import Ops
 from ctrlrun.spec import controllers as spec
+from ctrlrun.spec.cascade import Cascade
+from ctrlrun.spec.computed_torque import ComputedTorque
+from ctrlrun.spec.families import Controller as ControllerSpec
 from ctrlrun.spec.gain_schedule import GainSchedule as GainScheduleSpec
+from ctrlrun.spec.mrac import Mrac
+from ctrlrun.spec.sliding_mode import SlidingMode
 
 __all__ = ["ComputedTorqueController", "Controller", "GainScheduleController", "MpcController",
            "MracController", "NmpcController", "OpenLoopController", "PidController",
@@ -62,7 +68,7 @@ class Controller(Protocol):
     def feedback_state_space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
 
 
-def build_controller(controller: spec.Controller, sample_time: float, plant: LinearPlant,
+def build_controller(controller: ControllerSpec, sample_time: float, plant: LinearPlant,
                      reference: np.ndarray | None = None, *,
                      model: NonlinearModel | None = None,
                      preview: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -88,14 +94,16 @@ def build_controller(controller: spec.Controller, sample_time: float, plant: Lin
     if isinstance(controller, GainScheduleSpec):
         return gain_schedule_controller(controller, sample_time,
                                         *schedule_source(controller, plant, model, reference))
-    if isinstance(controller, spec.ComputedTorque):
+    if isinstance(controller, ComputedTorque):
         if model is None:
             raise TypeError("computed_torque needs the arm's nonlinear model")
         return computed_torque_controller(controller, plant, model, sample_time)
-    if isinstance(controller, spec.Mrac):
+    if isinstance(controller, Mrac):
         return mrac_controller(controller, sample_time, plant)
-    if isinstance(controller, spec.SlidingMode):
+    if isinstance(controller, SlidingMode):
         return sliding_mode_controller(controller, sample_time)
+    if isinstance(controller, Cascade):
+        return cascade_controller(controller, measured_names(plant, model))
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)
     return OpenLoopController(sample_time, plant.n_inputs, plant.n_outputs)

@@ -7,14 +7,11 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, Field, model_validator
 
 from ctrlrun.spec.base import Coefficient, Finite, NonNegative, Positive, StrictModel, field_error
-from ctrlrun.spec.mrac import Mrac
 from ctrlrun.spec.plants import Root
-from ctrlrun.spec.sliding_mode import SlidingMode
 
 __all__ = [
     "TUNING_ALIASES",
     "TUNING_METHODS",
-    "Controller",
     "Derivative",
     "Gains",
     "Kalman",
@@ -720,10 +717,3 @@ def check_nmpc_sizes(controller: Nmpc, n_states: int, n_inputs: int) -> None:
         _expect_length("controller.constraints.x.min", bounds.min, n_states, "one per state")
         _expect_length("controller.constraints.x.max", bounds.max, n_states, "one per state")
 
-
-from ctrlrun.spec.computed_torque import ComputedTorque  # noqa: E402  (families' own modules,
-from ctrlrun.spec.gain_schedule import GainSchedule  # noqa: E402  built on the models above)
-
-Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc | GainSchedule
-                       | ComputedTorque | Mrac | SlidingMode,
-                       Field(discriminator="kind")]

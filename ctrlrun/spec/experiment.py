@@ -18,23 +18,22 @@ from ctrlrun.spec.budget import (
     memory_limit_bytes,
     run_size,
 )
+from ctrlrun.spec.cascade import Cascade, check_cascade_measures, measurable_names
 from ctrlrun.spec.computed_torque import ComputedTorque, check_computed_torque
 from ctrlrun.spec.controllers import (
-    Controller,
     Lqr,
     Mpc,
-    Mrac,
     Nmpc,
     OpenLoop,
     Pid,
-    SlidingMode,
     StateFeedback,
     check_mpc_sizes,
     check_nmpc_sizes,
     check_state_feedback_sizes,
 )
+from ctrlrun.spec.families import Controller
 from ctrlrun.spec.gain_schedule import GainSchedule, check_schedule_variable
-from ctrlrun.spec.mrac import MRAC_METRICS
+from ctrlrun.spec.mrac import MRAC_METRICS, Mrac
 from ctrlrun.spec.plants import (
     DcMotor,
     FirstOrder,
@@ -51,7 +50,7 @@ from ctrlrun.spec.plants import (
     sample_time_of,
 )
 from ctrlrun.spec.signals import Disturbance, Noise, Reference, Step
-from ctrlrun.spec.sliding_mode import SLIDING_MODE_METRICS
+from ctrlrun.spec.sliding_mode import SLIDING_MODE_METRICS, SlidingMode
 from ctrlrun.spec.sweep import Sweep, check_sweep
 
 __all__ = [
@@ -120,7 +119,7 @@ CHANNEL_METRIC_PATTERN = (rf"^(y[1-9][0-9]*\.({'|'.join(_OUTPUT_METRICS)})"
 FIGURES = ("response", "control", "error", "pid_terms", "states", "estimation_error",
            "bode", "nyquist", "root_locus", "pole_zero", "closed_loop_step", "mpc_predictions",
            "solve_times", "parameter_convergence", "model_following", "lyapunov_function",
-           "sliding_surface")
+           "sliding_surface", "cascade_loops")
 
 
 class Simulation(StrictModel):
@@ -326,7 +325,7 @@ class Experiment(StrictModel):
             if owner != self.controller.kind:
                 raise field_error(f"checks.{index}.metric", f"expected controller kind {owner} "
                                   f"for {check.metric}, got kind {self.controller.kind}")
-        siso_kinds = (Pid, GainSchedule, Mrac, SlidingMode)
+        siso_kinds = (Pid, Cascade, GainSchedule, Mrac, SlidingMode)
         if isinstance(self.controller, siso_kinds) and (n_inputs, n_outputs) != (1, 1):
             raise field_error(
                 "controller.kind",
@@ -341,6 +340,9 @@ class Experiment(StrictModel):
             check_schedule_variable(self.controller.variable, self.plant)
         if isinstance(self.controller, ComputedTorque):
             check_computed_torque(self.plant)
+        if isinstance(self.controller, Cascade):
+            names = measurable_names(self.plant, _order(self.plant))
+            check_cascade_measures(self.controller, names)
         if not isinstance(self.plant, NonlinearPlant | NonlinearLibraryPlant):
             self._check_linear_simulation()
         if isinstance(self.controller, Lqr | StateFeedback | Mpc):

@@ -7,6 +7,7 @@ import pytest
 
 from ctrlrun.analysis.nonlinear_law import has_linear_law
 from ctrlrun.controllers import ComputedTorqueController, OpenLoopController, PidController
+from ctrlrun.controllers.cascade import CascadeController, CascadeLoop
 from ctrlrun.controllers.gain_schedule import gain_schedule_controller
 from ctrlrun.controllers.mpc import mpc_controller
 from ctrlrun.controllers.mrac import MracController
@@ -40,6 +41,11 @@ FAMILIES = {
                      points=[{"at": 0.0, "kp": 2.0, "ki": 1.0, "kd": 0.3},
                              {"at": 0.8, "kp": 0.5, "ki": 0.4, "kd": 0.1}]),
         0.02, "output", 0.0),
+    "cascade-one-rate": CascadeController((  # outer on y, inner on x2 of [y; x1; x2]
+        CascadeLoop("outer", 0, 1, PidController(1.0, 0.5, 0.1, 1.0, 0.0, 0.02, -2.0, 2.0,
+                                                 "clamping", 1.0, 0.02)),
+        CascadeLoop("inner", 2, 1, PidController(0.5, 0.0, 0.0, 1.0, 0.0, 0.0, -3.0, 3.0,
+                                                 "clamping", 1.0, 0.02))), 0.02, 3),
     "open_loop": OpenLoopController(0.02),
     "relay": RelayController(1.0, 0.05, 0.02),
     "lqr": state_feedback_controller(Lqr(kind="lqr", Q=[1.0, 1.0], R=[1.0], tracking="nbar"),
