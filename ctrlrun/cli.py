@@ -113,17 +113,19 @@ def run(
     formats: Annotated[
         str | None, typer.Option("--formats", help="Figure formats, e.g. png,svg.")
     ] = None,
-    workers: Annotated[
-        int | None, typer.Option("--workers", min=1, help="With sweep: local worker "
-                                 "processes (default: every core; 1 runs here).")
-    ] = None,
+    workers: WorkersOption = None,
+    dask: DaskOption = None,
+    dask_local: DaskLocalOption = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="With sweep: skip variants already done.")
     ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print only problems.")] = False,
     debug: Debug = False,
 ) -> None:
-    """Simulate, analyse and report each experiment (each variant of a sweep)."""
+    """Simulate, analyse and report each experiment (each variant of a sweep).
+
+    --workers, --dask and --dask-local say where a sweep's variants run.
+    """
     sets = list(overrides or [])
     if formats:
         sets.append(f"report.formats=[{formats}]")
@@ -135,7 +137,7 @@ def run(
     if clash:
         err.print(escape(clash), soft_wrap=True)
         raise typer.Exit(EXIT_INVALID)
-    sweep_options = (workers or os.cpu_count() or 1, resume)
+    sweep_options = ((workers, dask, dask_local), resume)
     codes += [_guarded(lambda p=plan: _run_one(*p, quiet, sweep_options), debug)
               for plan in planned]
     raise typer.Exit(max(codes))
@@ -171,7 +173,7 @@ def _same_folder(planned: list[tuple[Path, Any, Path]]) -> str | None:
 
 
 def _run_one(file: Path, experiment: Any, target: Path, quiet: bool,
-             sweep_options: tuple[int, bool]) -> int:
+             sweep_options: tuple[tuple[int | None, str | None, int | None], bool]) -> int:
     from ctrlrun.pipeline import run as run_experiment
 
     if experiment.sweep is not None:
@@ -191,13 +193,16 @@ def _run_one(file: Path, experiment: Any, target: Path, quiet: bool,
 _SHOWN_FAILURES = 5
 
 
-def _run_sweep(file: Path, experiment: Any, target: Path, quiet: bool, workers: int,
-               resume: bool) -> int:
-    """Run every variant of a sweep; print the failures, the verdict and the folder."""
+def _run_sweep(file: Path, experiment: Any, target: Path, quiet: bool,
+               where: tuple[int | None, str | None, int | None], resume: bool) -> int:
+    """Run every variant of a sweep where ``where`` (--workers, --dask, --dask-local)
+    says; print the failures, the verdict and the folder."""
+    from ctrlrun.executors import choose_executor
     from ctrlrun.sweep import run_sweep, sweep_exit_code, sweep_verdict
 
+    executor = choose_executor(*where)
     with _ProgressBar(f"sweep {experiment.name}", quiet) as progress:
-        sweep = run_sweep(experiment, target, workers=workers, resume=resume,
+        sweep = run_sweep(experiment, target, executor=executor, resume=resume,
                           progress=progress)
     failures = [(values, o) for values, o in zip(sweep.values, sweep.outcomes, strict=True)
                 if o.exit_code in (EXIT_INVALID, EXIT_RUN_FAILED)]

@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 
 from ctrlrun.errors import ExecutorError, OptionError
 
-__all__ = ["CONNECT_TIMEOUT", "Executor", "choose_executor", "run_tasks"]
+__all__ = ["CONNECT_TIMEOUT", "SERIAL", "Executor", "choose_executor", "run_tasks"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -43,6 +43,10 @@ _PRELOAD = ("__main__", "ctrlrun.pipeline", "ctrlrun.report.writer")
 # A LocalCluster's scheduler always serves HTTP (health, metrics; no dashboard here):
 # on loopback, at a free port, so it never clashes with another cluster's 8787.
 _LOOPBACK_HTTP = {"dashboard_address": "127.0.0.1:0"}
+
+
+# Tasks a remote Dask cluster is assumed to run at once before its workers are known.
+_REMOTE_SLOTS_GUESS = 8
 
 
 @dataclass(frozen=True)
@@ -69,8 +73,20 @@ class Executor:
         return "serial" if self.workers <= 1 else f"process pool of {self.workers}"
 
     @property
+    def parallelism(self) -> int:
+        """How many tasks run at once, as far as it is known before connecting (a remote
+        scheduler's workers are counted only once connected: taken as 8 here)."""
+        if self.dask_address is not None:
+            return _REMOTE_SLOTS_GUESS
+        return self.dask_local if self.dask_local is not None else max(self.workers, 1)
+
+    @property
     def uses_dask(self) -> bool:
         return self.dask_address is not None or self.dask_local is not None
+
+
+#: One task after another in this process.
+SERIAL = Executor()
 
 
 def choose_executor(workers: int | None, dask_address: str | None,

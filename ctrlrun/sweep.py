@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ctrlrun.errors import OutputError, RunError, SpecError
-from ctrlrun.executors import Executor, run_tasks
+from ctrlrun.executors import SERIAL, Executor, run_tasks
 from ctrlrun.report.files import MANIFEST_NAME, check_output_folder, write_folder_atomic
 from ctrlrun.report.index import STATUSES
 from ctrlrun.report.sweep_csv import variants_csv
@@ -156,11 +156,11 @@ def run_chunk(experiments: Sequence[Experiment],
             for experiment, index in zip(experiments, labels, strict=True)]
 
 
-def run_sweep(experiment: Experiment, target: Path, *, workers: int = 1, resume: bool = False,
-              progress: Callable[..., None] | None = None) -> SweepResult:
+def run_sweep(experiment: Experiment, target: Path, *, executor: Executor = SERIAL,
+              resume: bool = False, progress: Callable[..., None] | None = None) -> SweepResult:
     """Run every variant of ``experiment``'s sweep and write the sweep folder ``target``.
 
-    Chunks of variants run with ``workers`` processes (1: here); each finished chunk is
+    Chunks of variants run with ``executor`` (serial: here); each finished chunk is
     kept in ``work_folder(target)``. With ``resume`` the variants found there (by hash)
     are not run again; without, earlier chunks are removed first.
     """
@@ -181,7 +181,7 @@ def run_sweep(experiment: Experiment, target: Path, *, workers: int = 1, resume:
     done = total - len(todo)
     if progress is not None:
         progress(done, total, f"{done}/{total} variants")
-    size = max(1, min(MAX_CHUNK, math.ceil(len(todo) / (4 * max(workers, 1)))))
+    size = max(1, min(MAX_CHUNK, math.ceil(len(todo) / (4 * executor.parallelism))))
     chunks = [todo[start:start + size] for start in range(0, len(todo), size)]
 
     def finished(number: int, results: list[VariantOutcome]) -> None:
@@ -196,8 +196,7 @@ def run_sweep(experiment: Experiment, target: Path, *, workers: int = 1, resume:
     # A variant travels as its file's text (the models of some kinds do not pickle).
     tasks = [tuple((v.index, v.experiment._source.path, v.experiment._source.text)
                    for v in chunk) for chunk in chunks]
-    executor = Executor(workers)
-    run_tasks(_chunk_task, tasks, executor, finished)
+    run_tasks(_chunk_task, tasks, executor, finished, chunk_size=1)
     sweep = _sweep_result(experiment, variants, [o for o in outcomes if o is not None],
                           executor.label)
     write_folder_atomic(target, lambda folder: build_sweep_folder(sweep, variants, folder,

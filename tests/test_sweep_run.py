@@ -107,17 +107,19 @@ def test_sweep_run_bad_path_is_exit_2_with_its_position(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
-def test_sweep_serial_and_process_pool_write_identical_variants_csv(tmp_path):
+def test_sweep_serial_process_pool_and_dask_write_identical_variants_csv(tmp_path):
+    # The executor only places work: each variant is drawn from (seed, index), so serial,
+    # a pool of 2 and a Dask LocalCluster of 2 (loopback) write the same bytes.
     file = _write(tmp_path, MONTE_CARLO.replace("SAMPLES", "4").replace("duration: 3.0",
                                                                         "duration: 1.0"))
     texts = []
-    for workers in ("1", "2"):
-        out = tmp_path / f"out{workers}"
-        result = runner.invoke(app, ["run", str(file), "--out", str(out), "--workers", workers,
-                                     "--quiet"])
+    for label, options in (("serial", ["--workers", "1"]), ("pool", ["--workers", "2"]),
+                           ("dask", ["--dask-local", "2"])):
+        out = tmp_path / f"out-{label}"
+        result = runner.invoke(app, ["run", str(file), "--out", str(out), *options, "--quiet"])
         assert result.exit_code in (0, 1), result.output
         texts.append((out / "variants.csv").read_bytes())
-    assert texts[0] == texts[1]
+    assert texts[0] == texts[1] == texts[2]
     assert len(texts[0].splitlines()) == 5
 
 
