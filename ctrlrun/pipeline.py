@@ -53,7 +53,8 @@ __all__ = ["STATE_READ_REASON", "analyze_experiment", "apply_tuning", "closed_lo
 
 _VERSIONED = ("numpy", "scipy", "control", "casadi", "pydantic")
 # DESIGN.md's margin names, reported beside the step metrics (inf = infinite, None = undefined).
-_REPORTED_MARGINS = (*MARGIN_METRICS, "gain_crossover_rad_s", "phase_crossover_rad_s")
+_REPORTED_MARGINS = (*MARGIN_METRICS, "gain_crossover_rad_s", "phase_crossover_rad_s",
+                     "disk_margin_rad_s")
 _UNSTABLE_REASON = "the sampled closed loop is unstable: a margin is not defined"
 # Plant kinds (and library models) given as a transfer function, realised by ctrlrun.
 _REALISED_KINDS = frozenset({"transfer_function", "zpk", "first_order", "second_order", "fopdt"})

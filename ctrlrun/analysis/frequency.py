@@ -40,6 +40,7 @@ __all__ = [
     "Crossing",
     "Loop",
     "Margins",
+    "balanced_sensitivity_peak",
     "default_frequency_grid",
     "frequency_response",
     "margins",
@@ -64,6 +65,8 @@ _CONDITION_TOL = 1e-9
 _LIGHT_DAMPING = 0.3
 # How many local maxima of |S| and |T| are refined.
 _PEAKS_REFINED = 6
+# The label of the balanced sensitivity |S − T|/2 among the peaks.
+_BALANCED = "|S − T|/2"
 _UNSTABLE_NOTE = "closed loop unstable: margins measure distance to the boundary only"
 
 
@@ -491,11 +494,25 @@ def sensitivity_peak(loop: Loop) -> float:
     For searches that need nothing else (the tuner's Ms bound): no crossing is located,
     which with a long dead time is most of the cost of ``margins``.
     """
+    ms, _ = _peak(loop, _peak_grid(loop), _sensitivity_abs, [], "|S|")
+    return ms
+
+
+def balanced_sensitivity_peak(loop: Loop) -> tuple[float, float]:
+    """sup over ω of |S − T|/2 = |1 − L|/(2·|1 + L|), and where (rad/s; inf as ω → ∞).
+
+    The peak whose inverse is the symmetric disk margin (``disk_margins``), searched
+    on ``sensitivity_peak``'s grid and refined the same way.
+    """
+    return _peak(loop, _peak_grid(loop), _balanced_abs, [], _BALANCED)
+
+
+def _peak_grid(loop: Loop) -> np.ndarray:
+    """0, the search grid and, with dead time, its linear grid: where peaks are sought."""
     grid = _search_grid(loop)
     if loop.delay:
         grid, _ = _delay_grid(loop, grid, _delay_search_top(loop, ()))
-    ms, _ = _peak(loop, np.concatenate([[0.0], grid]), _sensitivity_abs, [], "|S|")
-    return ms
+    return np.concatenate([[0.0], grid])
 
 
 def _delay_search(
@@ -815,6 +832,17 @@ def _sensitivity_abs(loop: Loop) -> Callable[[np.ndarray], np.ndarray]:
     return f
 
 
+def _balanced_abs(loop: Loop) -> Callable[[np.ndarray], np.ndarray]:
+    """|S − T|/2 (jω) = |den − num·e^{-jωτ}|/(2·|den + num·e^{-jωτ}|)."""
+
+    def f(w: np.ndarray) -> np.ndarray:
+        n, d = _num_den(loop, w)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.abs(d - n) / (2.0 * np.abs(d + n))
+
+    return f
+
+
 def _complementary_abs(loop: Loop) -> Callable[[np.ndarray], np.ndarray]:
     """|T(jω)| = |num|/|den + num·e^{-jωτ}|."""
 
@@ -865,13 +893,17 @@ def _peak(
 
 
 def _peak_tail(loop: Loop, label: str) -> float:
-    """lim sup of |S| or |T| as ω → ∞ (0 for a discrete loop)."""
-    if loop.dt is not None or loop.num.size > loop.den.size:
-        return 0.0  # discrete: the axis ends at π/dt; improper: |S| → 0, |T| → 1 on the grid
+    """lim sup of |S|, |T| or |S − T|/2 as ω → ∞ (0 for a discrete loop)."""
+    if loop.dt is not None:
+        return 0.0  # the axis ends at π/dt, a grid point
+    if loop.num.size > loop.den.size:  # improper: |S| → 0, |T| → 1 on the grid, |S − T|/2 → ½
+        return 0.5 if label == _BALANCED else 0.0
     if loop.num.size < loop.den.size:
-        return 1.0 if label == "|S|" else 0.0
+        return {"|S|": 1.0, _BALANCED: 0.5}.get(label, 0.0)
     n_inf, d_inf = abs(loop.num[0]), abs(loop.den[0])
-    top = d_inf if label == "|S|" else n_inf
+    top = {"|S|": d_inf, _BALANCED: 0.5 * abs(loop.den[0] - loop.num[0])}.get(label, n_inf)
+    if loop.delay and label == _BALANCED:  # worst phase: (|d| + |n|)/(2·||d| − |n||)
+        top = 0.5 * (d_inf + n_inf)
     # With dead time the phase sweeps round at high frequency: the worst case is |d| - |n|.
     bottom = abs(d_inf - n_inf) if loop.delay else abs(loop.den[0] + loop.num[0])
     return top / bottom if bottom else math.inf

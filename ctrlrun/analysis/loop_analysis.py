@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ctrlrun.analysis.delay_line import DENSE_ORDER
+from ctrlrun.analysis.disk_margins import DiskMargins, disk_margins
 from ctrlrun.analysis.frequency import (
     Margins,
     default_frequency_grid,
@@ -59,6 +60,7 @@ class LoopAnalysis:
     stable: bool
     routh: RouthResult | None
     margins: Margins
+    disk: DiskMargins
     pade_order: int | None
     notes: tuple[str, ...]
 
@@ -156,6 +158,7 @@ def analyze_loop(model: LoopModel) -> LoopAnalysis:
         stable=stable,
         routh=routh,
         margins=loop_margins,
+        disk=disk_margins(loop),
         pade_order=pade_order,
         notes=tuple(notes),
     )
@@ -203,6 +206,10 @@ def loop_json(analysis: LoopAnalysis, *, gain_range: bool = True) -> dict[str, A
             "sensitivity_peak_rad_s": m.sensitivity_peak_rad_s,
             "complementary_peak": m.complementary_peak,
             "bandwidth_rad_s": m.bandwidth_rad_s,
+            "disk_margin": analysis.disk.disk_margin,
+            "disk_gain_margin_db": analysis.disk.disk_gain_margin_db,
+            "disk_phase_margin_deg": analysis.disk.disk_phase_margin_deg,
+            "disk_margin_rad_s": analysis.disk.disk_margin_rad_s,
             "all": [{"kind": "phase_crossover", "omega_rad_s": c.omega, "gain_margin": c.value}
                     for c in m.all_phase_crossings]
             + [{"kind": "gain_crossover", "omega_rad_s": c.omega, "phase_margin_deg": c.value}

@@ -48,7 +48,8 @@ _PHASE_TOLERANCE_DEG = 1.0
 _GAIN_TOLERANCE_DB = 0.5
 _MARGIN_KEYS = ("gain_margin", "gain_margin_db", "phase_crossover_rad_s", "phase_margin_deg",
                 "gain_crossover_rad_s", "delay_margin_s", "sensitivity_peak",
-                "sensitivity_peak_rad_s", "complementary_peak", "bandwidth_rad_s")
+                "sensitivity_peak_rad_s", "complementary_peak", "bandwidth_rad_s",
+                "disk_margin", "disk_gain_margin_db", "disk_phase_margin_deg", "disk_margin_rad_s")
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,8 @@ def closed_loop_step_label(analysis: LoopAnalysis) -> str:
 # A long dead time gives thousands of phase crossovers: the report lists the lowest.
 _CROSSINGS_LISTED = 20
 _COMPARED = ("gain_margin_db", "phase_crossover_rad_s", "phase_margin_deg",
-             "gain_crossover_rad_s", "delay_margin_s", "sensitivity_peak")
+             "gain_crossover_rad_s", "delay_margin_s", "sensitivity_peak", "disk_margin",
+             "disk_gain_margin_db", "disk_phase_margin_deg")
 
 
 def routh_markdown(routh: dict[str, Any]) -> list[str]:

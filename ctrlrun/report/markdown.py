@@ -52,6 +52,17 @@ METRIC_DEFINITIONS: dict[str, str] = {
     "phase_crossover_rad_s": "frequency where ∠L = −180°" + _AS_RUN,
     "delay_margin_s": "dead time the loop tolerates: phase margin / gain crossover frequency",
     "sensitivity_peak": "Ms = max over ω of |S| = |1 / (1 + L)|" + _AS_RUN,
+    "disk_margin": "symmetric disk margin α = 1 / max over ω of |S − T|/2 = 2 / max "
+                   "|1 − L|/|1 + L|: the loop stays stable under every simultaneous gain and "
+                   "phase change f = (1 + δ·α/2)/(1 − δ·α/2), |δ| < 1 (Seiler, Packard & "
+                   "Gahinet 2020, skew 0)" + _AS_RUN,
+    "disk_margin_rad_s": "frequency of the worst |S − T|/2, where the disk margin is set"
+                         + _AS_RUN,
+    "disk_gain_margin_db": "disk-based gain margin, 20·log10((2 + α)/(2 − α)): gain factors "
+                           "down to (2 − α)/(2 + α) and up to its inverse, with any phase "
+                           "change inside the disk",
+    "disk_phase_margin_deg": "disk-based phase margin, 2·atan(α/2), held together with the "
+                             "disk's gain changes",
     "solve_time_median_ms": "median over the samples of the solver call's wall time",
     "solve_time_p95_ms": "95th percentile of the solver call's wall time per sample",
     "solve_time_max_ms": "longest solver call of the run",

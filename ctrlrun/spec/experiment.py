@@ -83,6 +83,9 @@ MARGIN_METRICS = (
     "phase_margin_deg",
     "delay_margin_s",
     "sensitivity_peak",
+    "disk_margin",
+    "disk_gain_margin_db",
+    "disk_phase_margin_deg",
 )
 #: Verdicts without min/max: the sampled loop's stability, its Routh array, the plant's
 #: controllability and observability (PBH), Lyapunov's test on the loop as it runs.
