@@ -14,6 +14,7 @@ __all__ = [
     "CtrlrunError",
     "CtrlrunWarning",
     "DesignError",
+    "HinfSynthesisError",
     "IdentificationError",
     "IllPosedLoopError",
     "InfeasibleError",
@@ -131,6 +132,11 @@ class UnobservableError(UncontrollableError):
 
 class DesignError(RunError):
     """A gain design that cannot be done as asked (no N̄ exists, a pole repeated too often)."""
+
+
+class HinfSynthesisError(RunError):
+    """H∞ synthesis found no controller (no finite γ, a slycot failure) or cannot run
+    (slycot missing)."""
 
 
 class RiccatiError(RunError):

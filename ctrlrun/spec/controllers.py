@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import AfterValidator, Field, model_validator
 
 from ctrlrun.spec.base import Coefficient, Finite, NonNegative, Positive, StrictModel, field_error
+from ctrlrun.spec.hinf import Hinf
 from ctrlrun.spec.plants import Root
 
 __all__ = [
@@ -15,6 +16,7 @@ __all__ = [
     "Controller",
     "Derivative",
     "Gains",
+    "Hinf",
     "Kalman",
     "Linearize",
     "Lqr",
@@ -719,5 +721,5 @@ def check_nmpc_sizes(controller: Nmpc, n_states: int, n_inputs: int) -> None:
         _expect_length("controller.constraints.x.max", bounds.max, n_states, "one per state")
 
 
-Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc,
+Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc | Hinf,
                        Field(discriminator="kind")]
