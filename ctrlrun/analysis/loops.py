@@ -106,7 +106,7 @@ def analyze_loops(plant: LinearPlant, controller: Controller, stable: bool) -> E
         return ExperimentLoops(sampled, None, stable, discrete=True)
     controller_tf = controller_transfer_function(controller)
     model = (CONTINUOUS_LOOP_DESCRIPTION if hasattr(controller, "kp")
-             else COMPENSATOR_LOOP_DESCRIPTION)
+             else getattr(controller, "continuous_description", COMPENSATOR_LOOP_DESCRIPTION))
     if controller_tf is None:
         return ExperimentLoops(sampled, None, stable, NO_CONTINUOUS_LAW_NOTE,
                                continuous_model=model)

@@ -18,6 +18,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from ctrlrun.controllers.hinf import HinfController, hinf_controller
 from ctrlrun.controllers.mpc import MpcController, mpc_controller
 from ctrlrun.controllers.nmpc import NmpcController, nmpc_controller
 from ctrlrun.controllers.open_loop import OpenLoopController
@@ -28,8 +29,9 @@ from ctrlrun.plants.nonlinear_model import NonlinearModel
 from ctrlrun.sim.ops import Ops
 from ctrlrun.spec import controllers as spec
 
-__all__ = ["Controller", "MpcController", "NmpcController", "OpenLoopController", "PidController",
-           "StateFeedbackController", "build_controller", "proportional_controller"]
+__all__ = ["Controller", "HinfController", "MpcController", "NmpcController",
+           "OpenLoopController", "PidController", "StateFeedbackController", "build_controller",
+           "proportional_controller"]
 
 
 class Controller(Protocol):
@@ -74,4 +76,6 @@ def build_controller(controller: spec.Controller, sample_time: float, plant: Lin
         return pid_controller(controller, sample_time)
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)
+    if isinstance(controller, spec.Hinf):
+        return hinf_controller(controller, plant, sample_time)
     return OpenLoopController(sample_time, plant.n_inputs, plant.n_outputs)

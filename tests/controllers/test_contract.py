@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ctrlrun.controllers import OpenLoopController, PidController
+from ctrlrun.controllers.hinf import hinf_controller
 from ctrlrun.controllers.mpc import mpc_controller
 from ctrlrun.controllers.relay import RelayController
 from ctrlrun.controllers.state_feedback import state_feedback_controller
@@ -15,6 +16,7 @@ from ctrlrun.sim.engine import simulate
 from ctrlrun.sim.ops import NUMPY
 from ctrlrun.sim.signals import SampledSignals
 from ctrlrun.spec.controllers import Kalman, Lqr, Luenberger, Mpc, MpcConstraints, StateFeedback
+from ctrlrun.spec.hinf import Hinf
 
 # The state-feedback families are designed on the contract's plant 1/(s² + s + 1) without
 # its dead time (the realisation has 2 states).
@@ -42,6 +44,10 @@ FAMILIES = {
     "mpc-constrained-offset-free": mpc_controller(
         Mpc(kind="mpc", horizon=10, Q=[1.0, 1.0], R=[1.0], offset_free=True,
             constraints=MpcConstraints(u=[-1.0, 1.0], du=[-0.5, 0.5])), _DESIGN_PLANT, 0.02),
+    "hinf-limits": hinf_controller(
+        Hinf(kind="hinf", weights={"W1": {"num": [0.5, 1.0], "den": [1.0, 0.001]},
+                                   "W2": {"num": [0.1], "den": [1.0]}},
+             output_limits=[-2.0, 2.0]), _DESIGN_PLANT, 0.02),
 }
 
 
