@@ -27,6 +27,7 @@ from ctrlrun.checks import evaluate_checks
 from ctrlrun.compile import Pipeline, compile_experiment, simulate_pipeline
 from ctrlrun.controllers import (
     Controller,
+    HinfController,
     MpcController,
     NmpcController,
     PidController,
@@ -298,6 +299,8 @@ def design_records(pipeline: Pipeline) -> dict[str, Any]:
         records["linearization"] = linearization
     if isinstance(pipeline.controller, StateFeedbackController):
         records["design"] = design_record(pipeline.controller, design_point_notes(pipeline))
+    if isinstance(pipeline.controller, HinfController):
+        records["hinf"] = pipeline.controller.record()
     return records
 
 
@@ -406,7 +409,7 @@ def _controller_rows(pipeline: Pipeline) -> tuple[tuple[str, str], ...]:
         rows += design_rows(controller)
     if isinstance(controller, MpcController):
         rows += _mpc_rows(pipeline, controller)
-    if isinstance(controller, NmpcController):
+    if isinstance(controller, NmpcController | HinfController):
         rows += controller.rows()
     return tuple(rows)
 

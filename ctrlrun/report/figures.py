@@ -25,6 +25,7 @@ from ctrlrun.report.figure_parts import (
     placeholder,
     state_label,
 )
+from ctrlrun.report.hinf_figures import HINF_FIGURES
 from ctrlrun.report.mpc_figures import MPC_FIGURES
 from ctrlrun.result import Result, Timeseries
 
@@ -319,3 +320,4 @@ def _loop_figure(name: str) -> Callable[[Result], Figure]:
 FIGURES.update({name: _loop_figure(name) for name in
                 ("bode", "nyquist", "root_locus", "pole_zero", "closed_loop_step")})
 FIGURES.update(MPC_FIGURES)
+FIGURES.update(HINF_FIGURES)

@@ -104,7 +104,7 @@ CHANNEL_METRIC_PATTERN = (rf"^(y[1-9][0-9]*\.({'|'.join(_OUTPUT_METRICS)})"
                           rf"|u[1-9][0-9]*\.({'|'.join(CONTROL_METRICS)}))$")
 FIGURES = ("response", "control", "error", "pid_terms", "states", "estimation_error",
            "bode", "nyquist", "root_locus", "pole_zero", "closed_loop_step", "mpc_predictions",
-           "solve_times")
+           "solve_times", "sensitivity_weights")
 
 
 class Simulation(StrictModel):
