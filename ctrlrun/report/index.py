@@ -29,7 +29,7 @@ STATUSES: dict[int, str] = {0: "passed", 1: "failed check", 2: "invalid", 3: "ru
 
 #: Metrics shown in index.md, where an experiment has them (index.json has all).
 KEY_METRICS: tuple[str, ...] = ("rise_time", "settling_time", "overshoot_percent",
-                                "steady_state_error", "iae", "phase_margin_deg")
+                                "steady_state_error", "iae", "phase_margin_deg", "disk_margin")
 
 _MARKS = {0: "✅", 1: "❌", 2: "⛔", 3: "💥"}
 

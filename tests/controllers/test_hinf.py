@@ -91,6 +91,17 @@ def test_sampled_closed_loop_is_stable(msd):
     assert loops.sampled.stable and np.max(np.abs(reference)) < 1.0
 
 
+def test_lightly_damped_plant_poles_stay_closed_loop_poles(msd):
+    """The known weakness of S/KS/T designs: K cancels the stable plant poles, so they
+    remain poles of the loop (and of the load-disturbance response). Closed form:
+    s = −b/(2m) ± j·sqrt(k/m − (b/(2m))²) = −0.25 ± 1.3919j for m = 1, b = 0.5, k = 2."""
+    controller, _, _ = msd
+    loops = analyze_loops(from_transfer_function(*MSD), controller, True)
+    s = np.log(loops.sampled.closed_loop_poles.astype(complex)) / H
+    plant_pole = complex(-0.25, math.sqrt(2.0 - 0.25**2))
+    assert np.min(np.abs(s - plant_pole)) < 1e-4
+
+
 def test_integrator_is_shifted_into_the_left_half_plane():
     """G = 1/(s(s + 1)): SB10AD admits no pole at 0, so it is moved to −ε (ε = 1e-3) for
     the synthesis; γ and K then equal mixsyn on 1/((s + ε)(s + 1)), and the loop with
