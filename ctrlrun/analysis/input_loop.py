@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ctrlrun.analysis.disk_margins import DiskMargins, disk_margins
 from ctrlrun.analysis.frequency import Loop, Margins, margins
 from ctrlrun.analysis.sampled_loop import minimal_plant
 from ctrlrun.controllers import Controller
@@ -60,7 +61,8 @@ FULL_STATE_INPUT_LOOP_DESCRIPTION = (
 )
 _REPORTED = ("gain_margin", "gain_margin_db", "gain_margin_upward", "gain_margin_downward",
              "phase_margin_deg", "gain_crossover_rad_s", "phase_crossover_rad_s",
-             "delay_margin_s", "sensitivity_peak")
+             "delay_margin_s", "sensitivity_peak", "disk_margin", "disk_gain_margin_db",
+             "disk_phase_margin_deg", "disk_margin_rad_s")
 
 
 def input_loop(plant: LinearPlant, controller: Controller) -> Loop:
@@ -118,7 +120,8 @@ def input_loop_json(plant: LinearPlant, controller: Controller, stable: bool) ->
     """
     document = {"model": INPUT_LOOP_DESCRIPTION, "sample_time": controller.sample_time,
                 "measured": "[y; x]" if controller.measures_state else "y", "stable": stable,
-                **_margin_record(input_loop_margins(plant, controller), stable)}
+                **_margin_record(input_loop_margins(plant, controller),
+                                 _input_loop_disk_margins(plant, controller), stable)}
     design = getattr(controller, "design", None)
     if isinstance(design, StateFeedbackDesign) and design.domain == "continuous" \
             and design.K.shape[0] == 1:
@@ -132,8 +135,9 @@ def continuous_design_json(design: StateFeedbackDesign) -> dict[str, Any]:
     stable = bool(np.all(design.closed_loop_poles.real < 0))
     model = (CONTINUOUS_INPUT_LOOP_DESCRIPTION if design.observer is None
              else FULL_STATE_INPUT_LOOP_DESCRIPTION)
-    result = _continuous_margins(_law_plant(*design.design_pair, design.K))
-    return {"model": model, "stable": stable, **_margin_record(result, stable)}
+    law = _law_plant(*design.design_pair, design.K)
+    return {"model": model, "stable": stable,
+            **_margin_record(_continuous_margins(law), _continuous_disk_margins(law), stable)}
 
 
 def _law_plant(A: np.ndarray, B: np.ndarray, K: np.ndarray) -> LinearPlant:
@@ -148,7 +152,19 @@ def _continuous_margins(law: LinearPlant) -> Margins:
     return margins(Loop(*law.transfer_function()))
 
 
-def _margin_record(result: Margins, stable: bool) -> dict[str, Any]:
+@per_plant
+def _input_loop_disk_margins(plant: LinearPlant, controller: Controller) -> DiskMargins:
+    """The disk margins of ``input_loop(plant, controller)`` (memoised on both)."""
+    return disk_margins(input_loop(plant, controller))
+
+
+@per_plant
+def _continuous_disk_margins(law: LinearPlant) -> DiskMargins:
+    """The disk margins of ``law``'s K(sI − A)^{−1}B."""
+    return disk_margins(Loop(*law.transfer_function()))
+
+
+def _margin_record(result: Margins, disk: DiskMargins, stable: bool) -> dict[str, Any]:
     """``{margins, notes}`` of a loop; every margin None when its closed loop is unstable."""
     upward, downward = gain_margins_both_ways(result)
     values = {"gain_margin": result.gain_margin, "gain_margin_db": result.gain_margin_db,
@@ -157,7 +173,8 @@ def _margin_record(result: Margins, stable: bool) -> dict[str, Any]:
               "gain_crossover_rad_s": result.gain_crossover_rad_s,
               "phase_crossover_rad_s": result.phase_crossover_rad_s,
               "delay_margin_s": result.delay_margin_s,
-              "sensitivity_peak": result.sensitivity_peak}
+              "sensitivity_peak": result.sensitivity_peak,
+              **dataclasses.asdict(disk)}
     if not stable:
         return {"margins": dict.fromkeys(_REPORTED),
                 "notes": ["closed loop unstable: no margin is reported (a margin measures the "

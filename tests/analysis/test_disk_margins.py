@@ -17,9 +17,13 @@ import pytest
 import ctrlrun
 from ctrlrun.analysis.disk_margins import disk_margins
 from ctrlrun.analysis.frequency import Loop
+from ctrlrun.analysis.input_loop import input_loop, input_loop_json
 from ctrlrun.analysis.sampled_loop import sampled_loop_model
 from ctrlrun.analyze import analyze_inputs
 from ctrlrun.compile import compile_experiment
+from ctrlrun.controllers.state_feedback import state_feedback_controller
+from ctrlrun.plants.linear import from_transfer_function
+from ctrlrun.spec.controllers import Lqr
 
 # (plant num, plant den, delay s, kp, ki, kd, sample time s): one with whole-sample
 # dead time, one with a fractional one, a lightly damped one, an integrating one.
@@ -115,3 +119,24 @@ def test_unstable_loop_reports_no_disk_margin():
     assert all(document["margins"][key] is None for key in (
         "disk_margin", "disk_gain_margin_db", "disk_phase_margin_deg", "disk_margin_rad_s"))
     assert any("closed loop unstable" in note for note in document["notes"])
+
+
+def test_input_loop_disk_margins_equal_python_control():
+    """LQR on 1/(s² + s + 1), broken at the plant input: the continuous K(sI − A)⁻¹B and
+    the sampled loop, each against python-control's disk_margins on a dense grid."""
+    plant = from_transfer_function([1.0], [1.0, 1.0, 1.0])
+    controller = state_feedback_controller(Lqr(kind="lqr", Q=[1.0, 1.0], R=[0.1]), plant, 0.05)
+    document = input_loop_json(plant, controller, True)
+    design = controller.design
+    A, B = design.design_pair
+    grid = np.geomspace(1e-4, 1e4, 20_000)
+    continuous = control.disk_margins(control.ss(A, B, design.K, 0), grid)[0]
+    assert document["continuous"]["margins"]["disk_margin"] == pytest.approx(continuous,
+                                                                            rel=1e-4)
+    loop = input_loop(plant, controller)
+    sampled = control.tf(loop.num, loop.den, loop.dt)
+    nyquist = math.pi / loop.dt
+    dense = np.unique(np.concatenate([np.geomspace(1e-5 * nyquist, nyquist, 4000),
+                                      np.linspace(0.0, nyquist, 4000)[1:]]))
+    assert document["margins"]["disk_margin"] == pytest.approx(
+        control.disk_margins(sampled, dense)[0], rel=1e-4)
