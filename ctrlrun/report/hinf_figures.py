@@ -38,7 +38,8 @@ def sensitivity_weights(result: Result) -> Figure:
             inverse = 1.0 / np.abs(_evaluate(weight, omega))
             ax.semilogx(omega, _db(inverse), color=color, ls="--", label=f"1/|{name}|")
             ax.semilogx(omega, _db(gamma * inverse), color=color, ls=":",
-                        label=f"γ/|{name}| (γ = {gamma:.3g}): bound on |{curve}|")
+                        label=f"γ/|{name}| (γ = {gamma:.3g}): bound on |{curve}| of the "
+                        "continuous design")
     ax.set_ylim(max(ax.get_ylim()[0], -80.0), min(ax.get_ylim()[1], 40.0))
     ax.set_xlabel("Frequency (rad/s)")
     ax.set_ylabel("Magnitude (dB)")
