@@ -16,6 +16,7 @@ __all__ = [
     "CtrlrunWarning",
     "DesignError",
     "ExecutorError",
+    "HinfSynthesisError",
     "IdentificationError",
     "IllPosedLoopError",
     "InfeasibleError",
@@ -143,6 +144,11 @@ class ExecutorError(RunError):
 
 class DesignError(RunError):
     """A gain design that cannot be done as asked (no N̄ exists, a pole repeated too often)."""
+
+
+class HinfSynthesisError(RunError):
+    """H∞ synthesis found no controller (no finite γ, a slycot failure) or cannot run
+    (slycot missing)."""
 
 
 class RiccatiError(RunError):

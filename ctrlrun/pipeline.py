@@ -37,6 +37,7 @@ from ctrlrun.controllers import (
     ComputedTorqueController,
     Controller,
     GainScheduleController,
+    HinfController,
     MpcController,
     MracController,
     NmpcController,
@@ -67,7 +68,8 @@ __all__ = ["STATE_READ_REASON", "analyze_experiment", "apply_tuning", "closed_lo
 
 _VERSIONED = ("numpy", "scipy", "control", "casadi", "pydantic")
 # DESIGN.md's margin names, reported beside the step metrics (inf = infinite, None = undefined).
-_REPORTED_MARGINS = (*MARGIN_METRICS, "gain_crossover_rad_s", "phase_crossover_rad_s")
+_REPORTED_MARGINS = (*MARGIN_METRICS, "gain_crossover_rad_s", "phase_crossover_rad_s",
+                     "disk_margin_rad_s")
 _UNSTABLE_REASON = "the sampled closed loop is unstable: a margin is not defined"
 # Plant kinds (and library models) given as a transfer function, realised by ctrlrun.
 _REALISED_KINDS = frozenset({"transfer_function", "zpk", "first_order", "second_order", "fopdt"})
@@ -334,6 +336,8 @@ def design_records(pipeline: Pipeline) -> dict[str, Any]:
         records["design"] = design_record(pipeline.controller, design_point_notes(pipeline))
     if isinstance(pipeline.controller, GainScheduleController):
         records["schedule"] = schedule_record(pipeline)
+    if isinstance(pipeline.controller, HinfController):
+        records["hinf"] = pipeline.controller.record()
     return records
 
 
@@ -453,7 +457,7 @@ def _controller_rows(pipeline: Pipeline) -> tuple[tuple[str, str], ...]:
     if isinstance(controller, MpcController):
         rows += _mpc_rows(pipeline, controller)
     if isinstance(controller, NmpcController | ComputedTorqueController | MracController
-                  | SlidingModeController):
+                  | SlidingModeController | HinfController):
         rows += controller.rows()
     return tuple(rows)
 

@@ -48,7 +48,8 @@ _PHASE_TOLERANCE_DEG = 1.0
 _GAIN_TOLERANCE_DB = 0.5
 _MARGIN_KEYS = ("gain_margin", "gain_margin_db", "phase_crossover_rad_s", "phase_margin_deg",
                 "gain_crossover_rad_s", "delay_margin_s", "sensitivity_peak",
-                "sensitivity_peak_rad_s", "complementary_peak", "bandwidth_rad_s")
+                "sensitivity_peak_rad_s", "complementary_peak", "bandwidth_rad_s",
+                "disk_margin", "disk_gain_margin_db", "disk_phase_margin_deg", "disk_margin_rad_s")
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ def analyze_loops(plant: LinearPlant, controller: Controller, stable: bool) -> E
         return ExperimentLoops(sampled, None, stable, discrete=True)
     controller_tf = controller_transfer_function(controller)
     model = (CONTINUOUS_LOOP_DESCRIPTION if hasattr(controller, "kp")
-             else COMPENSATOR_LOOP_DESCRIPTION)
+             else getattr(controller, "continuous_description", COMPENSATOR_LOOP_DESCRIPTION))
     if controller_tf is None:
         return ExperimentLoops(sampled, None, stable, NO_CONTINUOUS_LAW_NOTE,
                                continuous_model=model)

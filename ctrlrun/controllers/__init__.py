@@ -27,6 +27,7 @@ from ctrlrun.controllers.gain_schedule import (
     gain_schedule_controller,
     schedule_source,
 )
+from ctrlrun.controllers.hinf import HinfController, hinf_controller
 from ctrlrun.controllers.mpc import MpcController, mpc_controller
 from ctrlrun.controllers.mrac import MracController, mrac_controller
 from ctrlrun.controllers.nmpc import NmpcController, nmpc_controller
@@ -42,13 +43,14 @@ from ctrlrun.spec.cascade import Cascade
 from ctrlrun.spec.computed_torque import ComputedTorque
 from ctrlrun.spec.families import Controller as ControllerSpec
 from ctrlrun.spec.gain_schedule import GainSchedule as GainScheduleSpec
+from ctrlrun.spec.hinf import Hinf
 from ctrlrun.spec.mrac import Mrac
 from ctrlrun.spec.sliding_mode import SlidingMode
 
-__all__ = ["ComputedTorqueController", "Controller", "GainScheduleController", "MpcController",
-           "MracController", "NmpcController", "OpenLoopController", "PidController",
-           "SlidingModeController", "StateFeedbackController",
-           "build_controller", "proportional_controller"]
+__all__ = ["ComputedTorqueController", "Controller", "GainScheduleController",
+           "HinfController", "MpcController", "MracController", "NmpcController",
+           "OpenLoopController", "PidController", "SlidingModeController",
+           "StateFeedbackController", "build_controller", "proportional_controller"]
 
 
 class Controller(Protocol):
@@ -106,4 +108,6 @@ def build_controller(controller: ControllerSpec, sample_time: float, plant: Line
         return cascade_controller(controller, measured_names(plant, model))
     if isinstance(controller, spec.Lqr | spec.StateFeedback):
         return state_feedback_controller(controller, plant, sample_time)
+    if isinstance(controller, Hinf):
+        return hinf_controller(controller, plant, sample_time)
     return OpenLoopController(sample_time, plant.n_inputs, plant.n_outputs)

@@ -26,6 +26,7 @@ from ctrlrun.report.figure_parts import (
     placeholder,
     state_label,
 )
+from ctrlrun.report.hinf_figures import HINF_FIGURES
 from ctrlrun.report.law_figures import LAW_FIGURES
 from ctrlrun.report.mpc_figures import MPC_FIGURES
 from ctrlrun.result import Result, Timeseries
@@ -323,3 +324,4 @@ FIGURES.update({name: _loop_figure(name) for name in
 FIGURES.update(MPC_FIGURES)
 FIGURES.update(LAW_FIGURES)
 FIGURES.update(CASCADE_FIGURES)
+FIGURES.update(HINF_FIGURES)

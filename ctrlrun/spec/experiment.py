@@ -90,6 +90,9 @@ MARGIN_METRICS = (
     "phase_margin_deg",
     "delay_margin_s",
     "sensitivity_peak",
+    "disk_margin",
+    "disk_gain_margin_db",
+    "disk_phase_margin_deg",
 )
 #: Verdicts without min/max: the sampled loop's stability, its Routh array, the plant's
 #: controllability and observability (PBH), Lyapunov's test on the loop as it runs.
@@ -119,7 +122,7 @@ CHANNEL_METRIC_PATTERN = (rf"^(y[1-9][0-9]*\.({'|'.join(_OUTPUT_METRICS)})"
 FIGURES = ("response", "control", "error", "pid_terms", "states", "estimation_error",
            "bode", "nyquist", "root_locus", "pole_zero", "closed_loop_step", "mpc_predictions",
            "solve_times", "parameter_convergence", "model_following", "lyapunov_function",
-           "sliding_surface", "cascade_loops")
+           "sliding_surface", "cascade_loops", "sensitivity_weights")
 
 
 class Simulation(StrictModel):

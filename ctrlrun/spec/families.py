@@ -14,11 +14,12 @@ from ctrlrun.spec.cascade import Cascade
 from ctrlrun.spec.computed_torque import ComputedTorque
 from ctrlrun.spec.controllers import Lqr, Mpc, Nmpc, OpenLoop, Pid, StateFeedback
 from ctrlrun.spec.gain_schedule import GainSchedule
+from ctrlrun.spec.hinf import Hinf
 from ctrlrun.spec.mrac import Mrac
 from ctrlrun.spec.sliding_mode import SlidingMode
 
 __all__ = ["Controller"]
 
 Controller = Annotated[Pid | OpenLoop | Lqr | StateFeedback | Mpc | Nmpc | Cascade | GainSchedule
-                       | Mrac | SlidingMode | ComputedTorque,
+                       | Mrac | SlidingMode | ComputedTorque | Hinf,
                        Field(discriminator="kind")]

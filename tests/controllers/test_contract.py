@@ -9,6 +9,7 @@ from ctrlrun.analysis.nonlinear_law import has_linear_law
 from ctrlrun.controllers import ComputedTorqueController, OpenLoopController, PidController
 from ctrlrun.controllers.cascade import CascadeController, CascadeLoop
 from ctrlrun.controllers.gain_schedule import gain_schedule_controller
+from ctrlrun.controllers.hinf import hinf_controller
 from ctrlrun.controllers.mpc import mpc_controller
 from ctrlrun.controllers.mrac import MracController
 from ctrlrun.controllers.relay import RelayController
@@ -23,6 +24,7 @@ from ctrlrun.sim.ops import NUMPY
 from ctrlrun.sim.signals import SampledSignals
 from ctrlrun.spec.controllers import Kalman, Lqr, Luenberger, Mpc, MpcConstraints, StateFeedback
 from ctrlrun.spec.gain_schedule import GainSchedule
+from ctrlrun.spec.hinf import Hinf
 from ctrlrun.spec.plants import TwoLinkArm
 
 # The state-feedback families are designed on the contract's plant 1/(s² + s + 1) without
@@ -71,6 +73,10 @@ FAMILIES = {
     "sliding_mode-sat": SlidingModeController(3.0, 2.0, 0.1, "sat", "-x^3 - x_dot", "1 + x^2",
                                               0.02),
     "sliding_mode-sign": SlidingModeController(3.0, 2.0, 0.1, "sign", "-x", "2", 0.02),
+    "hinf-limits": hinf_controller(
+        Hinf(kind="hinf", weights={"W1": {"num": [0.5, 1.0], "den": [1.0, 0.001]},
+                                   "W2": {"num": [0.1], "den": [1.0]}},
+             output_limits=[-2.0, 2.0]), _DESIGN_PLANT, 0.02),
 }
 # (sampled plant, x0, inputs, outputs, states) of the families not on the SISO plant.
 _OWN_PLANTS = {ComputedTorqueController: (SampledNonlinearPlant(_ARM.dynamics(), 0.005),
