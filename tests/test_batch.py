@@ -173,7 +173,8 @@ def test_batch_never_replaces_an_index_it_did_not_write(tmp_path):
 
 def test_batch_is_in_the_readme_command_table():
     readme = (Path(__file__).parent.parent / "README.md").read_text(encoding="utf-8")
-    assert "| `ctrlrun batch PATHS... [--out DIR] [--workers N] [--resume] [--quiet]` |" in readme
+    assert ("| `ctrlrun batch PATHS... [--out DIR] [--workers N \\| --dask ADDRESS \\| "
+            "--dask-local N] [--resume] [--quiet]` |") in readme
 
 
 def test_batch_exit_code_run_failed_beats_failed_check_beats_passed(tmp_path):
