@@ -44,6 +44,8 @@ class DiscretePlant:
 
     traceable: ClassVar[bool] = True
     """Its step can be traced into CasADi (the engine's compiled rollout)."""
+    matrices: ClassVar[tuple[str, ...]] = ("Phi", "Gamma0", "Gamma1", "gamma", "C", "D")
+    """Fields the compiled rollout takes as inputs: one trace serves every plant alike."""
 
     @property
     def n_outputs(self) -> int:

@@ -29,7 +29,7 @@ from ctrlrun.errors import SimulationDivergedError
 from ctrlrun.sim.ops import NUMPY, Ops, casadi_ops
 from ctrlrun.sim.signals import SampledSignals
 
-__all__ = ["Evaluator", "SampledPlant", "Trajectory", "simulate"]
+__all__ = ["Evaluator", "SampledPlant", "Trajectory", "rollout_structure", "simulate"]
 
 Progress = Callable[[int, int], None]
 Evaluator = Literal["vm", "c"]
@@ -45,8 +45,10 @@ class SampledPlant(Protocol):
     ``DiscretePlant`` (exact ZOH of a linear plant) and ``SampledNonlinearPlant``
     (integrated nonlinear plant) keep it. The state ξ has ``n_augmented`` entries, the
     plant state first; ``traceable`` says ``step`` and the outputs can take CasADi
-    symbols (else only the Python loop runs it). The plant's fields must be hashable
-    by value (the compiled rollout is cached on them).
+    symbols (else only the Python loop runs it). ``matrices`` (optional) names the
+    array fields that enter the traced rollout as inputs, like a controller's gains:
+    the rollout is cached on their nonzero pattern and on the other fields, which must
+    be hashable by value.
     """
 
     h: float
@@ -274,19 +276,50 @@ def _rollout_compiled(plant: SampledPlant, controller: Controller, layout: _Layo
                       ) -> tuple[np.ndarray, np.ndarray, str, str | None]:
     """Roll the traced period out over every period; also return what evaluated it
     (``vm`` or ``c``) and why not C where C was asked for."""
-    template = dataclasses.replace(controller, **dict.fromkeys(controller.parameters, 0.0))
-    key = _Keyed(plant)
+    template, key, values = rollout_structure(plant, controller)
     note = None
     if evaluator == "c":
         scan, note = _c_scan(key, template, layout, state0.size)
         if scan is not None:
-            return (*_rollout_c(scan, controller, layout, state0, inputs, progress), "c", None)
+            return (*_rollout_c(scan, values, layout, state0, inputs, progress), "c", None)
         note = f"backend c fell back to the virtual machine: {note}"
     block = functools.partial(_vm_block, key, template, layout, state0.size)
-    return (*_rollout_vm(block, controller, layout, state0, inputs, progress), "vm", note)
+    return (*_rollout_vm(block, values, layout, state0, inputs, progress), "vm", note)
 
 
-def _rollout_c(scan: Callable[..., None], controller: Controller, layout: _Layout,
+def rollout_structure(plant: SampledPlant, controller: Controller
+                      ) -> tuple[Controller, _Keyed, np.ndarray]:
+    """(controller template, plant structure key, parameter values) of a traced loop.
+
+    The template and the key are what the compiled rollout is cached on: the loop's
+    structure, not its values (gains zeroed; the plant's ``matrices`` replaced by their
+    nonzero patterns). ``values`` are the gains, then the matrices' nonzeros (column by
+    column): the inputs that make the cached rollout this loop.
+    """
+    template = dataclasses.replace(controller, **dict.fromkeys(controller.parameters, 0.0))
+    gains = [float(getattr(controller, name)) for name in controller.parameters]
+    patterns, entries = {}, []
+    for name in getattr(plant, "matrices", ()):
+        value = getattr(plant, name)
+        if value is not None:
+            patterns[name] = np.asarray(value) != 0
+            entries.append(_nonzeros(value))
+    values = np.concatenate([np.array(gains, dtype=float), *entries])
+    return template, _Keyed(dataclasses.replace(plant, **patterns)), values
+
+
+def _nonzeros(value: np.ndarray) -> np.ndarray:
+    """Nonzero entries of a vector or matrix in CasADi's order (column by column)."""
+    columns = _as_matrix(np.asarray(value, dtype=float)).T
+    return columns[columns != 0]
+
+
+def _as_matrix(array: np.ndarray) -> np.ndarray:
+    """A matrix as it is, a vector as one column."""
+    return array if array.ndim == 2 else array.reshape(-1, 1)
+
+
+def _rollout_c(scan: Callable[..., None], values: np.ndarray, layout: _Layout,
                state0: np.ndarray, inputs: np.ndarray, progress: Progress | None
                ) -> tuple[np.ndarray, np.ndarray]:
     """The compiled C loop over the periods, in chunks of ``_C_PERIODS_PER_CALL``."""
@@ -296,7 +329,6 @@ def _rollout_c(scan: Callable[..., None], controller: Controller, layout: _Layou
     steps = np.empty((layout.step_outputs * S, n_periods), order="F")
     periods = np.empty((layout.period_outputs, n_periods), order="F")
     state = np.array(state0, dtype=float)
-    values = np.array([float(getattr(controller, name)) for name in controller.parameters])
     for start in range(0, n_periods, _C_PERIODS_PER_CALL):
         window = slice(start, start + _C_PERIODS_PER_CALL)
         scan(state, columns[:, window], values, steps[:, window], periods[:, window])
@@ -305,7 +337,7 @@ def _rollout_c(scan: Callable[..., None], controller: Controller, layout: _Layou
     return steps.reshape(layout.step_outputs, n_periods * S, order="F"), periods
 
 
-def _rollout_vm(block_of: Callable[[int], Any], controller: Controller, layout: _Layout,
+def _rollout_vm(block_of: Callable[[int], Any], values: np.ndarray, layout: _Layout,
                 state0: np.ndarray, inputs: np.ndarray, progress: Progress | None
                 ) -> tuple[np.ndarray, np.ndarray]:
     """The virtual machine's block (``block_of(periods)``) over consecutive blocks."""
@@ -321,7 +353,6 @@ def _rollout_vm(block_of: Callable[[int], Any], controller: Controller, layout: 
     states = np.zeros((state0.size, per_block), order="F")
     buffer, evaluate = block_of(per_block).buffer()
     # mapaccum maps every non-accumulated input: the parameters come once per period.
-    values = np.array([float(getattr(controller, name)) for name in controller.parameters])
     values = np.asfortranarray(np.tile(values[:, None], per_block)).ravel("F")
     buffer.set_arg(0, memoryview(state))
     buffer.set_arg(2, memoryview(values))
@@ -346,18 +377,31 @@ def _period_function(plant_key: _Keyed, template: Controller, layout: _Layout,
                      n_state: int) -> Any:
     """CasADi SX function of one period, traced once.
 
-    The controller's ``parameters`` (its gains) are symbolic inputs, so one traced
-    period serves every gain set of the same loop structure — a tuning sweep traces once.
+    The controller's ``parameters`` (its gains) and the nonzeros of the plant's
+    ``matrices`` are symbolic inputs (``rollout_structure`` gives their values), so one
+    traced period serves every gain set and every plant of the same loop structure — a
+    tuning sweep or a Monte Carlo over plant parameters traces once.
     """
     import casadi as ca
 
-    plant = plant_key.plant
     ops = casadi_ops()
     state = ca.SX.sym("state", n_state)
     period_inputs = ca.SX.sym("inputs", layout.period_inputs)
-    values = ca.SX.sym("parameters", len(template.parameters))
+    n_gains = len(template.parameters)
+    patterns = {name: getattr(plant_key.plant, name)
+                for name in getattr(plant_key.plant, "matrices", ())
+                if getattr(plant_key.plant, name) is not None}
+    values = ca.SX.sym("parameters", n_gains + sum(int(p.sum()) for p in patterns.values()))
     controller = dataclasses.replace(
         template, **{name: values[i] for i, name in enumerate(template.parameters)})
+    symbolic, start = {}, n_gains
+    for name, pattern in patterns.items():
+        columns = _as_matrix(pattern)
+        cols, rows = np.nonzero(columns.T)
+        sparsity = ca.Sparsity.triplet(*columns.shape, rows.tolist(), cols.tolist())
+        symbolic[name] = ca.SX(sparsity, values[start: start + rows.size])
+        start += rows.size
+    plant = dataclasses.replace(plant_key.plant, **symbolic)
     # Common subexpressions merged (a model's sin(θ) written four times is computed once):
     # about a third fewer instructions for the nonlinear plants, the same values.
     # Dense outputs: both evaluators write them into full NumPy arrays.

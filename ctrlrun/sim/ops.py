@@ -57,13 +57,15 @@ def casadi_ops() -> Ops:
     """The CasADi backend (imports casadi on first use)."""
     import casadi as ca
 
-    def mv(matrix: np.ndarray, x: Any) -> Any:
-        matrix = np.atleast_2d(matrix)
+    def mv(matrix: Any, x: Any) -> Any:
+        # A symbolic matrix (a plant's entries as inputs) keeps its own sparsity.
+        if not isinstance(matrix, ca.SX):
+            # Structural zeros dropped: the traced graph holds only real multiplications.
+            matrix = ca.sparsify(ca.DM(np.atleast_2d(matrix)))
         if matrix.shape[1] == 0:
             # A static plant has no states: CasADi slices an empty x as 1x0, not 0x1.
             return ca.DM.zeros(matrix.shape[0], 1)
-        # Structural zeros dropped: the traced graph holds only real multiplications.
-        return ca.mtimes(ca.sparsify(ca.DM(matrix)), x)
+        return ca.mtimes(matrix, x)
 
     def vertcat(*parts: Any) -> Any:
         # CasADi slices an empty range as 1x0, which vertcat would count as a row.
