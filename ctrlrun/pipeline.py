@@ -19,7 +19,7 @@ from ctrlrun import __version__
 from ctrlrun.analysis.design import design_record, design_rows
 from ctrlrun.analysis.input_loop import input_loop_json
 from ctrlrun.analysis.loops import ExperimentLoops, analyze_loops
-from ctrlrun.analysis.response import output_metrics
+from ctrlrun.analysis.response import ResponseMetrics, output_metrics
 from ctrlrun.analysis.solve_stats import SOLVE_METRICS, solve_log_document
 from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
 from ctrlrun.analysis.state_space import lyapunov_document, structure_document
@@ -47,14 +47,15 @@ from ctrlrun.spec.experiment import MARGIN_METRICS
 from ctrlrun.spec.loader import experiment_sha256, overrides_of, source_label
 from ctrlrun.spec.plants import sample_time_of
 
-__all__ = ["STATE_READ_REASON", "analyze_experiment", "apply_tuning", "closed_loop_record",
-           "design_point_notes", "design_records", "linearization_notes", "linearization_record",
-           "resolved_experiment", "run", "state_space_analysis"]
+__all__ = ["REPORTED_MARGINS", "STATE_READ_REASON", "UNSTABLE_REASON", "analyze_experiment",
+           "apply_tuning", "closed_loop_record", "design_point_notes", "design_records",
+           "diverged_error", "linearization_notes", "linearization_record",
+           "resolved_experiment", "run", "state_space_analysis", "trajectory_metrics"]
 
 _VERSIONED = ("numpy", "scipy", "control", "casadi", "pydantic")
 # DESIGN.md's margin names, reported beside the step metrics (inf = infinite, None = undefined).
-_REPORTED_MARGINS = (*MARGIN_METRICS, "gain_crossover_rad_s", "phase_crossover_rad_s")
-_UNSTABLE_REASON = "the sampled closed loop is unstable: a margin is not defined"
+REPORTED_MARGINS = (*MARGIN_METRICS, "gain_crossover_rad_s", "phase_crossover_rad_s")
+UNSTABLE_REASON = "the sampled closed loop is unstable: a margin is not defined"
 # Plant kinds (and library models) given as a transfer function, realised by ctrlrun.
 _REALISED_KINDS = frozenset({"transfer_function", "zpk", "first_order", "second_order", "fopdt"})
 #: Why a controller reading the plant state has no output loop (its input loop is analysed).
@@ -83,16 +84,11 @@ def run(
     try:
         trajectory = simulate_pipeline(pipeline, backend=backend, progress=progress)
     except SimulationDivergedError as error:
-        if stability.stable:
+        confirmed = diverged_error(error, pipeline, stability)
+        if confirmed is error:
             raise
-        raise SimulationDivergedError(
-            f"{error}; confirmed by analysis: the sampled closed loop is unstable (largest |z| = "
-            f"{stability.spectral_radius:.4g} at the controller period "
-            f"{pipeline.controller.sample_time:g} s)", stage=error.stage, t=error.t) from error
-    metrics = output_metrics(trajectory.t, pipeline.signals.r, trajectory.y, trajectory.u,
-                             experiment.reference, experiment.disturbances,
-                             closed_loop_stable=stability.stable,
-                             y_before_sample=trajectory.y_before_sample)
+        raise confirmed from error
+    metrics = trajectory_metrics(pipeline, trajectory, stability.stable)
     analysis = {
         "closed_loop": closed_loop_record(pipeline, stability),
         "simulation": _simulation_record(pipeline, trajectory),
@@ -110,9 +106,9 @@ def run(
     if loops is not None:
         document = loops.json()
         analysis["loop"] = document
-        check_values.update({k: document["margins"][k] for k in _REPORTED_MARGINS})
+        check_values.update({k: document["margins"][k] for k in REPORTED_MARGINS})
         if not stability.stable:
-            reasons.update(dict.fromkeys(_REPORTED_MARGINS, _UNSTABLE_REASON))
+            reasons.update(dict.fromkeys(REPORTED_MARGINS, UNSTABLE_REASON))
         if loops.sampled.routh is not None:
             flags["routh_stable"] = loops.sampled.routh.stable
         else:
@@ -124,7 +120,7 @@ def run(
             reason = STATE_READ_REASON
         else:
             reason = "no SISO loop (MIMO plant)"
-        reasons.update(dict.fromkeys((*_REPORTED_MARGINS, "routh_stable"), reason))
+        reasons.update(dict.fromkeys((*REPORTED_MARGINS, "routh_stable"), reason))
     records, state_flags, state_reasons = state_space_analysis(pipeline, stability.stable)
     analysis.update(records)
     flags.update(state_flags)
@@ -153,6 +149,28 @@ def run(
         signal_limits=_signal_limits(pipeline),
         solve_log=solve_log,
     )
+
+
+def diverged_error(error: SimulationDivergedError, pipeline: Pipeline,
+                   stability: ClosedLoopStability) -> SimulationDivergedError:
+    """The divergence as ``run`` reports it: confirmed by the analysis when the sampled
+    closed loop is unstable (``error`` itself otherwise)."""
+    if stability.stable:
+        return error
+    return SimulationDivergedError(
+        f"{error}; confirmed by analysis: the sampled closed loop is unstable (largest |z| = "
+        f"{stability.spectral_radius:.4g} at the controller period "
+        f"{pipeline.controller.sample_time:g} s)", stage=error.stage, t=error.t)
+
+
+def trajectory_metrics(pipeline: Pipeline, trajectory: Trajectory, stable: bool
+                       ) -> ResponseMetrics:
+    """The step, error and effort metrics of a run's trajectory (``stable``: the sampled
+    closed loop's verdict)."""
+    experiment = pipeline.experiment
+    return output_metrics(trajectory.t, pipeline.signals.r, trajectory.y, trajectory.u,
+                          experiment.reference, experiment.disturbances,
+                          closed_loop_stable=stable, y_before_sample=trajectory.y_before_sample)
 
 
 def apply_tuning(experiment: Experiment) -> tuple[Experiment, tuple[str, ...]]:

@@ -15,6 +15,7 @@ CASES = [
     ("ctrlrun.cli", HEAVY),
     # Compute layers never draw.
     ("ctrlrun.pipeline", ("matplotlib", "cvxpy", "casadi", "typer", "rich")),
+    ("ctrlrun.batched", ("matplotlib", "cvxpy", "casadi", "typer", "rich")),
     ("ctrlrun.analysis.stepinfo", ("matplotlib", "scipy", "control")),
     ("ctrlrun.sim.engine", ("matplotlib", "casadi", "typer", "rich")),
     # Writing single files does not pull in plotting.

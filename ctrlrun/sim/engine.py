@@ -150,17 +150,9 @@ def simulate(
     SimulationDivergedError
         A state, output or input became non-finite or exceeded ``divergence_limit``.
     """
-    substeps = max(1, round(controller.sample_time / plant.h))
-    layout = _Layout(substeps, plant.n_outputs, plant.n_inputs, plant.n_states,
-                     len(controller.internal_names), signals.r.shape[0])
-    n_samples = signals.t.size
-    n_periods = math.ceil(n_samples / substeps)
+    layout, n_periods = loop_layout(plant, controller, signals)
     inputs = _period_inputs(signals, layout, n_periods)
-    xi0 = plant.initial_state(x0)
-    y0 = plant.output(xi0, NUMPY) + signals.d_out[:, 0] + signals.noise[:, 0]
-    if controller.measures_state:
-        y0 = np.concatenate([y0, xi0[: plant.n_states]])
-    state0 = np.concatenate([xi0, controller.initial_state(signals.r_before, y0)])
+    state0 = _initial_state(plant, x0, controller, signals)
     # A plant that cannot be traced (CVODES) runs in the Python loop, whatever is asked.
     use_compiled = plant.traceable and (
         backend == "compiled" or (backend == "auto" and controller.traceable))
@@ -171,6 +163,35 @@ def simulate(
         steps, periods = _rollout_python(plant, controller, layout, state0, inputs,
                                          divergence_limit, progress)
         ran, note = "python", _python_note(plant, controller, backend, evaluator)
+    return checked_trajectory(signals, layout, steps, periods, divergence_limit, ran, note)
+
+
+def loop_layout(plant: SampledPlant, controller: Controller, signals: SampledSignals
+                ) -> tuple[_Layout, int]:
+    """The period layout of a loop and its number of controller periods."""
+    substeps = max(1, round(controller.sample_time / plant.h))
+    layout = _Layout(substeps, plant.n_outputs, plant.n_inputs, plant.n_states,
+                     len(controller.internal_names), signals.r.shape[0])
+    return layout, math.ceil(signals.t.size / substeps)
+
+
+def _initial_state(plant: SampledPlant, x0: np.ndarray, controller: Controller,
+                   signals: SampledSignals) -> np.ndarray:
+    """[ξ; z] at k = 0: the plant from ``x0``, the controller at rest before the first sample."""
+    xi0 = plant.initial_state(x0)
+    y0 = plant.output(xi0, NUMPY) + signals.d_out[:, 0] + signals.noise[:, 0]
+    if controller.measures_state:
+        y0 = np.concatenate([y0, xi0[: plant.n_states]])
+    return np.concatenate([xi0, controller.initial_state(signals.r_before, y0)])
+
+
+def checked_trajectory(signals: SampledSignals, layout: _Layout, steps: np.ndarray,
+                       periods: np.ndarray, divergence_limit: float, ran: str,
+                       note: str | None = None) -> Trajectory:
+    """The Trajectory of a rollout's per-step and per-period columns (raises
+    SimulationDivergedError where it left ``divergence_limit``)."""
+    n_samples = signals.t.size
+    substeps = layout.substeps
     steps = steps[:, :n_samples]
     u = np.repeat(periods[: layout.n_inputs], substeps, axis=1)[:, :n_samples]
     internals = np.repeat(periods[layout.n_inputs:], substeps, axis=1)[:, :n_samples]

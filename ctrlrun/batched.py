@@ -1,0 +1,136 @@
+"""The fast path of a sweep: variants of one loop structure run as one batch.
+
+Where every experiment is a linear SISO plant under one traceable feedback law (a PID,
+say) and the variants differ only in values (plant parameters, gains, initial state,
+signals), their loops are rolled out together along a batch axis
+(``ctrlrun.sim.batch_rollout``) and each variant gets exactly the metrics and checks
+``pipeline.run`` reports for it, with only the analysis those need: the sampled loop's
+stability and margins, not the continuous loop, the Routh array, the figures' data or
+the report. Anything else is for the per-variant path: ``batched_outcomes`` says so by
+returning None.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ctrlrun.analysis.frequency import Margins, margins
+from ctrlrun.analysis.sampled_loop import sampled_loop_model
+from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
+from ctrlrun.checks import evaluate_checks
+from ctrlrun.compile import Pipeline, compile_experiment
+from ctrlrun.errors import CtrlrunError, RunError, SimulationDivergedError
+from ctrlrun.pipeline import (
+    REPORTED_MARGINS,
+    UNSTABLE_REASON,
+    diverged_error,
+    trajectory_metrics,
+)
+from ctrlrun.plants.discretize import DiscretePlant
+from ctrlrun.result import VariantOutcome
+from ctrlrun.sim.batch_rollout import same_structure, simulate_batch
+from ctrlrun.sim.engine import Trajectory
+from ctrlrun.spec import Experiment
+from ctrlrun.spec.experiment import MPC_METRICS, STABILITY_CHECKS
+
+__all__ = ["batched_outcomes"]
+
+# Checks whose analysis the fast path leaves to pipeline.run (Routh, structure, Lyapunov).
+_PER_VARIANT_CHECKS = frozenset((*STABILITY_CHECKS, *MPC_METRICS)) - {"closed_loop_stable"}
+
+
+def batched_outcomes(experiments: Sequence[Experiment], *,
+                     indices: Sequence[int] | None = None) -> list[VariantOutcome] | None:
+    """Each experiment's outcome from one batched rollout, or None if they do not batch.
+
+    Parameters
+    ----------
+    experiments : sequence of Experiment
+        Validated variants; they batch when each is a linear SISO plant under a
+        traceable output-feedback law without tuning and all share one loop structure
+        (controller settings but the gains, plant nonzero pattern, sample times, grid).
+    indices : sequence of int or None, default=None
+        ``VariantOutcome.index`` of each (their positions when None).
+
+    Returns
+    -------
+    list of VariantOutcome or None
+        In the order given: metrics and checks equal to ``pipeline.run`` of the same
+        experiment (a diverged variant: exit 3 with run's message), ``t`` and ``y`` for
+        the overlay; None when any experiment needs the per-variant path.
+    """
+    if not experiments:
+        return None
+    pipelines = []
+    for experiment in experiments:
+        pipeline = _batchable(experiment)
+        if pipeline is None:
+            return None
+        pipelines.append(pipeline)
+    plants = [p.sampled_plant for p in pipelines]
+    controllers = [p.controller for p in pipelines]
+    grid = pipelines[0].signals.t
+    if not (same_structure(plants, controllers)
+            and all(np.array_equal(p.signals.t, grid) for p in pipelines)):
+        return None
+    limits = {p.experiment.simulation.divergence_limit for p in pipelines}
+    if len(limits) > 1:
+        return None
+    runs = simulate_batch(plants, [p.x0 for p in pipelines], controllers,
+                          [p.signals for p in pipelines], divergence_limit=limits.pop())
+    indices = range(len(pipelines)) if indices is None else indices
+    return [_outcome(index, pipeline, run)
+            for index, pipeline, run in zip(indices, pipelines, runs, strict=True)]
+
+
+def _batchable(experiment: Experiment) -> Pipeline | None:
+    """The compiled experiment if the fast path computes all it reports, else None."""
+    if getattr(experiment.controller, "tuning", None) is not None:
+        return None
+    if any(check.metric in _PER_VARIANT_CHECKS for check in experiment.checks):
+        return None
+    try:
+        pipeline = compile_experiment(experiment)
+    except CtrlrunError:  # the per-variant path reports it as run does
+        return None
+    plant, controller = pipeline.plant, pipeline.controller
+    linear_siso = (pipeline.nonlinear is None and isinstance(pipeline.sampled_plant, DiscretePlant)
+                   and plant.n_inputs == 1 and plant.n_outputs == 1)
+    feedback = (controller.traceable and not controller.measures_state
+                and not pipeline.open_loop and not hasattr(controller, "solve_log"))
+    return pipeline if linear_siso and feedback else None
+
+
+def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDivergedError
+             ) -> VariantOutcome:
+    """One variant's record: run's metrics and checks of its trajectory, or its error."""
+    stability = closed_loop_stability(pipeline.plant, pipeline.controller)
+    if isinstance(run, SimulationDivergedError):
+        return VariantOutcome(index, 3, error=str(diverged_error(run, pipeline, stability)))
+    try:
+        values, reasons = _margin_values(pipeline, stability)
+    except RunError as error:
+        return VariantOutcome(index, 3, error=str(error))
+    check_values = dict(trajectory_metrics(pipeline, run, stability.stable).values)
+    check_values.update(values)
+    checks = evaluate_checks(pipeline.experiment.checks, check_values,
+                             {"closed_loop_stable": stability.stable}, reasons)
+    return VariantOutcome(index, 0 if all(c.passed for c in checks) else 1,
+                          metrics=check_values, checks=checks, t=run.t, y=run.y[0])
+
+
+def _margin_values(pipeline: Pipeline, stability: ClosedLoopStability
+                   ) -> tuple[dict[str, float | None], dict[str, str]]:
+    """The sampled loop's reported margins (None, with the reason, for an unstable loop).
+
+    Raises IllPosedLoopError as run's loop analysis does.
+    """
+    model = sampled_loop_model(pipeline.plant, pipeline.controller)
+    model.check_well_posed()
+    if not stability.stable:
+        return (dict.fromkeys(REPORTED_MARGINS),
+                dict.fromkeys(REPORTED_MARGINS, UNSTABLE_REASON))
+    found: Margins = margins(model.loop)
+    return {name: getattr(found, name) for name in REPORTED_MARGINS}, {}
