@@ -16,7 +16,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ctrlrun.analysis.frequency import Margins, margins
+from ctrlrun.analysis.batch_margins import REPORTED, reported_margins
+from ctrlrun.analysis.frequency import Loop, margins
 from ctrlrun.analysis.sampled_loop import sampled_loop_model
 from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
 from ctrlrun.checks import evaluate_checks
@@ -81,8 +82,10 @@ def batched_outcomes(experiments: Sequence[Experiment], *,
     runs = simulate_batch(plants, [p.x0 for p in pipelines], controllers,
                           [p.signals for p in pipelines], divergence_limit=limits.pop())
     indices = range(len(pipelines)) if indices is None else indices
-    return [_outcome(index, pipeline, run)
-            for index, pipeline, run in zip(indices, pipelines, runs, strict=True)]
+    stabilities = [closed_loop_stability(p.plant, p.controller) for p in pipelines]
+    margin_values = _margin_values(pipelines, stabilities)
+    return [_outcome(*variant) for variant in zip(indices, pipelines, runs, stabilities,
+                                                  margin_values, strict=True)]
 
 
 def _batchable(experiment: Experiment) -> Pipeline | None:
@@ -103,16 +106,16 @@ def _batchable(experiment: Experiment) -> Pipeline | None:
     return pipeline if linear_siso and feedback else None
 
 
-def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDivergedError
+def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDivergedError,
+             stability: ClosedLoopStability,
+             margin_values: tuple[dict[str, float | None], dict[str, str]] | RunError,
              ) -> VariantOutcome:
     """One variant's record: run's metrics and checks of its trajectory, or its error."""
-    stability = closed_loop_stability(pipeline.plant, pipeline.controller)
     if isinstance(run, SimulationDivergedError):
         return VariantOutcome(index, 3, error=str(diverged_error(run, pipeline, stability)))
-    try:
-        values, reasons = _margin_values(pipeline, stability)
-    except RunError as error:
-        return VariantOutcome(index, 3, error=str(error))
+    if isinstance(margin_values, RunError):
+        return VariantOutcome(index, 3, error=str(margin_values))
+    values, reasons = margin_values
     check_values = dict(trajectory_metrics(pipeline, run, stability.stable).values)
     check_values.update(values)
     checks = evaluate_checks(pipeline.experiment.checks, check_values,
@@ -121,16 +124,33 @@ def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDiverge
                           metrics=check_values, checks=checks, t=run.t, y=run.y[0])
 
 
-def _margin_values(pipeline: Pipeline, stability: ClosedLoopStability
-                   ) -> tuple[dict[str, float | None], dict[str, str]]:
-    """The sampled loop's reported margins (None, with the reason, for an unstable loop).
+def _margin_values(pipelines: Sequence[Pipeline], stabilities: Sequence[ClosedLoopStability]
+                   ) -> list[tuple[dict[str, float | None], dict[str, str]] | RunError]:
+    """Each sampled loop's reported margins with the reasons of those undefined (all, for
+    an unstable loop), or the IllPosedLoopError run's loop analysis raises.
 
-    Raises IllPosedLoopError as run's loop analysis does.
+    The stable loops' margins are computed together (``reported_margins``); ``margins``
+    runs only for a loop the batch does not cover.
     """
-    model = sampled_loop_model(pipeline.plant, pipeline.controller)
-    model.check_well_posed()
-    if not stability.stable:
-        return (dict.fromkeys(REPORTED_MARGINS),
-                dict.fromkeys(REPORTED_MARGINS, UNSTABLE_REASON))
-    found: Margins = margins(model.loop)
-    return {name: getattr(found, name) for name in REPORTED_MARGINS}, {}
+    results: list[tuple[dict[str, float | None], dict[str, str]] | RunError] = []
+    stable_loops: dict[int, Loop] = {}
+    for i, (pipeline, stability) in enumerate(zip(pipelines, stabilities, strict=True)):
+        model = sampled_loop_model(pipeline.plant, pipeline.controller)
+        try:
+            model.check_well_posed()
+        except RunError as error:
+            results.append(error)
+            continue
+        results.append((dict.fromkeys(REPORTED_MARGINS),
+                        dict.fromkeys(REPORTED_MARGINS, UNSTABLE_REASON)))
+        if stability.stable:
+            stable_loops[i] = model.loop
+    covered = set(REPORTED_MARGINS) <= set(REPORTED)
+    batched = reported_margins(list(stable_loops.values())) if covered else [None] * len(
+        stable_loops)
+    for (i, loop), values in zip(stable_loops.items(), batched, strict=True):
+        if values is None:
+            found = margins(loop)
+            values = {name: getattr(found, name) for name in REPORTED_MARGINS}
+        results[i] = ({name: values[name] for name in REPORTED_MARGINS}, {})
+    return results

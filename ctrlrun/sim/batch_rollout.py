@@ -45,7 +45,7 @@ def _mv(matrix: Any, x: np.ndarray) -> np.ndarray:
 
 def _vertcat(*parts: Any) -> np.ndarray:
     """Rows stacked; a (variants,) vector is one row."""
-    return np.vstack([np.atleast_2d(part) for part in parts])
+    return np.concatenate([part if part.ndim == 2 else part[None] for part in parts])
 
 
 BATCH = dataclasses.replace(NUMPY, name="numpy-batch", mv=_mv, vertcat=_vertcat)
