@@ -8,8 +8,10 @@ PID kp = 15, ki = 8, kd = 3, derivative on the measurement filtered with Tf = 0.
 process:
 
 * ctrlrun: ``batched_outcomes`` — one batched rollout (the engine's period on a NumPy
-  batch axis), then per variant exactly what ``ctrlrun run`` reports (metrics, the
-  sampled loop's stability and margins, checks), from validated experiments;
+  batch axis, the file's ``simulation.backend: vm``; or with ``backend: c`` each variant
+  through the one compiled C loop of the structure, its library in a temporary cache),
+  then per variant exactly what ``ctrlrun run`` reports (metrics, the sampled loop's
+  stability and margins — batched —, checks), from validated experiments;
 * (a) python-control, per variant: ``sample_system`` (ZOH) of m s² + b s + k, a Python
   loop of the same discrete PID over the 5000 steps, ``step_info``-style overshoot from
   the samples, and ``stability_margins`` of C(z)·G(z);
@@ -32,10 +34,17 @@ from __future__ import annotations
 import argparse
 import copy
 import math
+import os
 import platform
+import tempfile
 import time
 import warnings
 from datetime import date
+
+# One BLAS thread: on a shared 2-core machine OpenBLAS's threads turn a 3×3 expm from
+# microseconds into milliseconds (measured: 20 ms a call, most of a variant's cost).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("CTRLRUN_CACHE_DIR", tempfile.mkdtemp(prefix="ctrlrun-bench-"))
 
 import control
 import numpy as np
@@ -55,11 +64,11 @@ T = np.arange(N_STEPS + 1) * H
 WINDOW = round(LOAD_AT / H)  # the setpoint step's window: [0, 4) s
 
 
-def variants(count: int) -> tuple[list[Experiment], np.ndarray]:
+def variants(count: int, backend: str = "vm") -> tuple[list[Experiment], np.ndarray]:
     """The Monte Carlo: validated experiments and their (m, b, k) rows."""
     base = load("experiments/pid_mass_spring_damper.yaml").model_dump(mode="json",
                                                                        exclude_none=True)
-    base["simulation"]["duration"] = DURATION
+    base["simulation"].update(duration=DURATION, backend=backend)
     rng = np.random.default_rng(0)
     params = np.array([[NOMINAL[p] for p in "mbk"]]) * rng.uniform(0.8, 1.2, (count, 3))
     experiments = []
@@ -191,9 +200,12 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
     experiments, params = variants(args.variants)
+    compiled, _ = variants(args.variants, "c")
     slow = params[: args.slow]
 
     ours = ctrlrun_batch(experiments)
+    for got, expected in zip(ctrlrun_batch(compiled), ours, strict=True):
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
     batch = numpy_batch(params)
     per_variant = [python_control_variant(*row) for row in slow]
     # ctrlrun's y is at t_k⁺, the peers record x before the update: the same samples.
@@ -212,20 +224,24 @@ def main() -> None:
         return count / (time.perf_counter() - start)
 
     run_ours = lambda: ctrlrun_batch(experiments)  # noqa: E731
+    run_compiled = lambda: ctrlrun_batch(compiled)  # noqa: E731
     run_batch = lambda: numpy_batch(params)  # noqa: E731
     run_slow = lambda: [python_control_variant(*row) for row in slow]  # noqa: E731
-    rates = {"ctrlrun batched_outcomes": rate(run_ours, args.variants),
+    rates = {"ctrlrun, NumPy batch axis (vm)": rate(run_ours, args.variants),
+             "ctrlrun, compiled C loop (c)": rate(run_compiled, args.variants),
              "(a) python-control per variant": rate(run_slow, args.slow),
              "(b) hand-vectorised NumPy batch": rate(run_batch, args.variants)}
     for name, value in rates.items():
         print(f"  {name:34s} {value:10.0f} variants/s")
     # Paired rounds: one call of each side back to back, as ratios of variants per second.
     scale_a = args.variants / args.slow
-    against_a = paired_ratios(run_ours, run_slow, args.rounds, fast_repeats=1)
-    against_b = paired_ratios(run_ours, run_batch, args.rounds, fast_repeats=1)
-    print("  ctrlrun / (a), paired rounds: "
-          + ", ".join(f"{r * scale_a:.2f}×" for r in against_a))
-    print("  ctrlrun / (b), paired rounds: " + ", ".join(f"{r:.2f}×" for r in against_b))
+    for name, ours_now in (("vm", run_ours), ("c", run_compiled)):
+        against_a = paired_ratios(ours_now, run_slow, args.rounds, fast_repeats=1)
+        against_b = paired_ratios(ours_now, run_batch, args.rounds, fast_repeats=1)
+        print(f"  ctrlrun ({name}) / (a), paired rounds: "
+              + ", ".join(f"{r * scale_a:.2f}×" for r in against_a))
+        print(f"  ctrlrun ({name}) / (b), paired rounds: "
+              + ", ".join(f"{r:.2f}×" for r in against_b))
     print(f"  target: ≥ 5000 variants/s; {platform.machine()}, {platform.python_version()}, "
           f"ctrlrun {ctrlrun.__version__}, numpy {np.__version__}, scipy {scipy.__version__}, "
           f"control {control.__version__}; {date.today()}")

@@ -3,7 +3,8 @@
 Where every experiment is a linear SISO plant under one traceable feedback law (a PID,
 say) and the variants differ only in values (plant parameters, gains, initial state,
 signals), their loops are rolled out together along a batch axis
-(``ctrlrun.sim.batch_rollout``) and each variant gets exactly the metrics and checks
+(``ctrlrun.sim.batch_rollout``; with ``simulation.backend: c`` each through the one
+compiled C loop of their structure) and each variant gets exactly the metrics and checks
 ``pipeline.run`` reports for it, with only the analysis those need: the sampled loop's
 stability and margins, not the continuous loop, the Routh array, the figures' data or
 the report. Anything else is for the per-variant path: ``batched_outcomes`` says so by
@@ -76,14 +77,16 @@ def batched_outcomes(experiments: Sequence[Experiment], *,
     if not (same_structure(plants, controllers)
             and all(np.array_equal(p.signals.t, grid) for p in pipelines)):
         return None
-    limits = {p.experiment.simulation.divergence_limit for p in pipelines}
-    if len(limits) > 1:
+    settings = {(p.experiment.simulation.divergence_limit, p.experiment.simulation.backend)
+                for p in pipelines}
+    if len(settings) > 1:
         return None
+    limit, evaluator = settings.pop()
     runs = simulate_batch(plants, [p.x0 for p in pipelines], controllers,
-                          [p.signals for p in pipelines], divergence_limit=limits.pop())
+                          [p.signals for p in pipelines], divergence_limit=limit,
+                          evaluator=evaluator)
     indices = range(len(pipelines)) if indices is None else indices
-    stabilities = [closed_loop_stability(p.plant, p.controller) for p in pipelines]
-    margin_values = _margin_values(pipelines, stabilities)
+    stabilities, margin_values = _loop_analyses(pipelines)
     return [_outcome(*variant) for variant in zip(indices, pipelines, runs, stabilities,
                                                   margin_values, strict=True)]
 
@@ -124,17 +127,22 @@ def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDiverge
                           metrics=check_values, checks=checks, t=run.t, y=run.y[0])
 
 
-def _margin_values(pipelines: Sequence[Pipeline], stabilities: Sequence[ClosedLoopStability]
-                   ) -> list[tuple[dict[str, float | None], dict[str, str]] | RunError]:
-    """Each sampled loop's reported margins with the reasons of those undefined (all, for
-    an unstable loop), or the IllPosedLoopError run's loop analysis raises.
+def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
+        list[ClosedLoopStability],
+        list[tuple[dict[str, float | None], dict[str, str]] | RunError]]:
+    """Each sampled loop's stability, and its reported margins with the reasons of those
+    undefined (all, for an unstable loop) or the IllPosedLoopError run's analysis raises.
 
     The stable loops' margins are computed together (``reported_margins``); ``margins``
     runs only for a loop the batch does not cover.
     """
+    stabilities = []
     results: list[tuple[dict[str, float | None], dict[str, str]] | RunError] = []
     stable_loops: dict[int, Loop] = {}
-    for i, (pipeline, stability) in enumerate(zip(pipelines, stabilities, strict=True)):
+    for i, pipeline in enumerate(pipelines):
+        # Stability and the loop model one after the other: the minimal plant is shared.
+        stability = closed_loop_stability(pipeline.plant, pipeline.controller)
+        stabilities.append(stability)
         model = sampled_loop_model(pipeline.plant, pipeline.controller)
         try:
             model.check_well_posed()
@@ -153,4 +161,4 @@ def _margin_values(pipelines: Sequence[Pipeline], stabilities: Sequence[ClosedLo
             found = margins(loop)
             values = {name: getattr(found, name) for name in REPORTED_MARGINS}
         results[i] = ({name: values[name] for name in REPORTED_MARGINS}, {})
-    return results
+    return stabilities, results

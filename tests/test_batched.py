@@ -17,6 +17,7 @@ import pytest
 from ctrlrun.batched import batched_outcomes
 from ctrlrun.pipeline import run
 from ctrlrun.result import VariantOutcome
+from ctrlrun.sim import native
 from tests.conftest import make_experiment
 
 CHECKS = [{"metric": "overshoot_percent", "max": 25}, {"metric": "settling_time", "max": 1.5},
@@ -95,6 +96,19 @@ def test_batched_diverging_variant_reported_others_unaffected() -> None:
     assert diverged.metrics == {} and diverged.y is None
     for i in (0, 1, 3, 4, 5, 6, 7, 8, 9):
         assert_as_run(outcomes[i], experiments[i])
+
+
+@pytest.mark.skipif(native.find_compiler()[0] is None, reason="no C compiler here")
+def test_batched_compiled_c_equals_run(tmp_path, monkeypatch) -> None:
+    """``simulation.backend: c``: every variant through one compiled loop, as run's."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    experiments = [variant(1.0 + 0.1 * i, 0.5, 2.0, 15.0 - i, 8.0, 3.0, limits=[-12, 12],
+                           simulation={"duration": 2.0, "dt": 0.001, "backend": "c"})
+                   for i in range(4)]
+    outcomes = batched_outcomes(experiments)
+    assert len(list((tmp_path / "c").glob("*.so"))) == 1
+    for outcome, experiment in zip(outcomes, experiments, strict=True):
+        assert_as_run(outcome, experiment)
 
 
 @pytest.mark.filterwarnings("ignore:stability_margins")

@@ -15,6 +15,7 @@ taken as it is (minimal part, its dead time z^{−N}), not sampled again.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -22,6 +23,7 @@ from ctrlrun.analysis.loop import LoopModel
 from ctrlrun.controllers import Controller
 from ctrlrun.plants.discretize import DiscretePlant, discretize
 from ctrlrun.plants.linear import LinearPlant, bare_plant, from_transfer_function
+from ctrlrun.plants.memo import per_plant
 
 __all__ = [
     "DISCRETE_LOOP_DESCRIPTION",
@@ -67,8 +69,23 @@ def controller_transfer_function(controller: Controller, *, shifted: bool = Fals
 
     Factors z common to both sides (states the law never uses, like a PI's derivative
     filter) are cancelled: they are no poles of the loop. ``shifted`` gives the same
-    polynomials in x = z − 1, from Ac − I (the factors z become x + 1).
+    polynomials in x = z − 1, from Ac − I (the factors z become x + 1). Read-only
+    arrays: a hashable controller's are remembered (a plant sweep under one law).
     """
+    try:
+        return _remembered_controller_tf(controller, shifted)
+    except TypeError:  # a controller holding arrays is not hashable
+        return _controller_tf(controller, shifted)
+
+
+@functools.lru_cache(maxsize=64)
+def _remembered_controller_tf(controller: Controller, shifted: bool
+                              ) -> tuple[np.ndarray, np.ndarray]:
+    return _controller_tf(controller, shifted)
+
+
+def _controller_tf(controller: Controller, shifted: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``controller_transfer_function``, computed."""
     A, B, C, D = controller.feedback_state_space()
     num, den = bare_plant(A, B, C, D).transfer_function()
     num = np.pad(num, (den.size - num.size, 0))
@@ -80,9 +97,12 @@ def controller_transfer_function(controller: Controller, *, shifted: bool = Fals
         num, den = bare_plant(A - np.eye(A.shape[0]), B, C, D).transfer_function()
         for _ in range(common):
             num, den = np.polydiv(num, [1.0, 1.0])[0], np.polydiv(den, [1.0, 1.0])[0]
-    return -num, den
+    num, den = -num, np.array(den, dtype=float)
+    num.flags.writeable = den.flags.writeable = False
+    return num, den
 
 
+@per_plant
 def minimal_plant(plant: LinearPlant, tol: float = 1e-7) -> LinearPlant:
     """SISO plant with cancelling pole-zero pairs removed (delay and dt kept, offset
     dropped); in s, or for a discrete plant in x = z − 1.
@@ -90,7 +110,8 @@ def minimal_plant(plant: LinearPlant, tol: float = 1e-7) -> LinearPlant:
     A mode the loop cannot see (a motor's angle in a speed loop) then does not count.
     A discrete plant is cancelled and realised in x = z − 1 (A − I), then shifted back:
     its poles at z = 1 (integrators) stay exact, so the loop's ``shifted`` polynomials
-    (from Φ − I) keep exact zeros there.
+    (from Φ − I) keep exact zeros there. The result is shared by every call with the
+    same plant (memo): not to be modified.
     """
     if plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0:
         return plant

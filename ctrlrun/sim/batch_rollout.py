@@ -3,7 +3,9 @@
 The period is the engine's own (``engine._period``), evaluated with NumPy on arrays whose
 last axis is the variant: a state is (entries, variants), a gain is (variants,), a plant
 matrix (rows, columns, variants). One Python loop over the periods serves every variant,
-so a 1000-variant Monte Carlo costs about what one Python-loop run costs. The loops must
+so a 1000-variant Monte Carlo costs about what one Python-loop run costs. Where the
+experiments ask for the compiled C rollout, each loop runs that (one library serves
+them all) and the batch axis is not needed. The loops must
 share their structure (``engine.rollout_structure``: the same controller settings but
 the gains, the same plant nonzero pattern, sample times and grid); their values, initial
 states and signals may all differ.
@@ -20,6 +22,7 @@ import numpy as np
 from ctrlrun.controllers import Controller
 from ctrlrun.errors import SimulationDivergedError
 from ctrlrun.sim.engine import (
+    Evaluator,
     SampledPlant,
     Trajectory,
     _initial_state,
@@ -28,6 +31,7 @@ from ctrlrun.sim.engine import (
     checked_trajectory,
     loop_layout,
     rollout_structure,
+    simulate,
 )
 from ctrlrun.sim.ops import NUMPY
 from ctrlrun.sim.signals import SampledSignals
@@ -65,12 +69,20 @@ def simulate_batch(
     signals: Sequence[SampledSignals],
     *,
     divergence_limit: float = 1e9,
+    evaluator: Evaluator = "vm",
 ) -> list[Trajectory | SimulationDivergedError]:
-    """Every loop's Trajectory (backend ``numpy-batch``), or the divergence it raised.
+    """Every loop's Trajectory, or the divergence it raised.
 
     Each result equals ``simulate`` of that loop alone (to rounding: the same period,
-    evaluated in another order); a diverging loop does not disturb the others.
+    evaluated in another order); a diverging loop does not disturb the others. With
+    ``evaluator="c"`` each loop runs the one compiled C loop of their shared structure
+    (backend ``c``: about a microsecond a period, no batch axis needed); otherwise, or
+    where C does not build, all run on the NumPy batch axis (backend ``numpy-batch``).
     """
+    if evaluator == "c":
+        compiled = _compiled_each(plants, x0s, controllers, signals, divergence_limit)
+        if compiled is not None:
+            return compiled
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
     inputs = np.stack([_period_inputs(s, layout, n_periods) for s in signals], axis=-1)
     state = np.stack([_initial_state(p, x0, c, s)
@@ -96,6 +108,24 @@ def simulate_batch(
                                               divergence_limit, BATCH.name))
         except SimulationDivergedError as error:
             results.append(error)
+    return results
+
+
+def _compiled_each(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
+                   controllers: Sequence[Controller], signals: Sequence[SampledSignals],
+                   limit: float) -> list[Trajectory | SimulationDivergedError] | None:
+    """Each loop through the compiled C rollout, or None when C did not build."""
+    results: list[Trajectory | SimulationDivergedError] = []
+    for plant, x0, controller, s in zip(plants, x0s, controllers, signals, strict=True):
+        try:
+            trajectory = simulate(plant, x0, controller, s, divergence_limit=limit,
+                                  backend="compiled", evaluator="c")
+        except SimulationDivergedError as error:
+            results.append(error)
+            continue
+        if trajectory.backend != "c":
+            return None
+        results.append(trajectory)
     return results
 
 
