@@ -7,6 +7,7 @@ for frequency response; pole and Routh tests use the [N/N] Padé approximant and
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -49,9 +50,9 @@ class LoopModel:
     dt: float | None = None
     shifted: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
 
-    @property
+    @functools.cached_property
     def loop(self) -> Loop:
-        """L = C·G·e^{−s·delay}."""
+        """L = C·G·e^{−s·delay} (formed once: every analysis of the model reads it)."""
         num = np.polymul(self.controller[0], self.plant[0])
         den = np.polymul(self.controller[1], self.plant[1])
         shifted = None
