@@ -26,7 +26,7 @@ __all__ = ["REPORTED", "reported_margins"]
 REPORTED = ("gain_margin", "gain_margin_db", "phase_margin_deg", "delay_margin_s",
             "sensitivity_peak", "gain_crossover_rad_s", "phase_crossover_rad_s")
 # Grid points per decade and decades below the slowest mode.
-_POINTS_PER_DECADE = 400
+_POINTS_PER_DECADE = 200
 _DECADES_BELOW = 3
 _BISECTIONS = 70
 _GOLDEN_STEPS = 90

@@ -99,12 +99,15 @@ def simulate_batch(
         for k in range(n_periods):
             state, steps[:, k], periods[:, k] = _period(plant, controller, layout, state,
                                                         inputs[:, k], BATCH)
+    # One pass puts each variant's columns together (slicing the batch axis per variant
+    # would gather strided memory once per variant and per use).
+    steps = np.ascontiguousarray(steps.transpose(2, 0, 1))
+    periods = np.ascontiguousarray(periods.transpose(2, 0, 1))
     results: list[Trajectory | SimulationDivergedError] = []
     for i, s in enumerate(signals):
-        columns = np.asfortranarray(steps[:, :, i]).reshape(
-            layout.step_outputs, n_periods * layout.substeps, order="F")
+        columns = steps[i].reshape(layout.step_outputs, n_periods * layout.substeps, order="F")
         try:
-            results.append(checked_trajectory(s, layout, columns, periods[:, :, i],
+            results.append(checked_trajectory(s, layout, columns, periods[i],
                                               divergence_limit, BATCH.name))
         except SimulationDivergedError as error:
             results.append(error)
