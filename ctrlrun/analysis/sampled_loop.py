@@ -102,7 +102,6 @@ def _controller_tf(controller: Controller, shifted: bool) -> tuple[np.ndarray, n
     return num, den
 
 
-@per_plant
 def minimal_plant(plant: LinearPlant, tol: float = 1e-7) -> LinearPlant:
     """SISO plant with cancelling pole-zero pairs removed (delay and dt kept, offset
     dropped); in s, or for a discrete plant in x = z − 1.
@@ -110,8 +109,8 @@ def minimal_plant(plant: LinearPlant, tol: float = 1e-7) -> LinearPlant:
     A mode the loop cannot see (a motor's angle in a speed loop) then does not count.
     A discrete plant is cancelled and realised in x = z − 1 (A − I), then shifted back:
     its poles at z = 1 (integrators) stay exact, so the loop's ``shifted`` polynomials
-    (from Φ − I) keep exact zeros there. The result is shared by every call with the
-    same plant (memo): not to be modified.
+    (from Φ − I) keep exact zeros there. The cancelled realisation is shared by every
+    call with the same matrices and dead time (memo): not to be modified.
     """
     if plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0:
         return plant
@@ -122,6 +121,7 @@ def minimal_plant(plant: LinearPlant, tol: float = 1e-7) -> LinearPlant:
     return dataclasses.replace(minimal, A=minimal.A + np.eye(minimal.n_states))
 
 
+@per_plant
 def _cancelled(plant: LinearPlant, tol: float) -> LinearPlant:
     """The realisation of the plant's transfer function without common pole-zero pairs."""
     num, den = plant.transfer_function()

@@ -29,7 +29,8 @@ from ctrlrun.errors import SimulationDivergedError
 from ctrlrun.sim.ops import NUMPY, Ops, casadi_ops
 from ctrlrun.sim.signals import SampledSignals
 
-__all__ = ["Evaluator", "SampledPlant", "Trajectory", "rollout_structure", "simulate"]
+__all__ = ["Evaluator", "SampledPlant", "Trajectory", "checked_trajectory", "loop_layout",
+           "rollout_structure", "simulate"]
 
 Progress = Callable[[int, int], None]
 Evaluator = Literal["vm", "c"]
@@ -326,7 +327,8 @@ def rollout_structure(plant: SampledPlant, controller: Controller
             patterns[name] = np.asarray(value) != 0
             entries.append(_nonzeros(value))
     values = np.concatenate([np.array(gains, dtype=float), *entries])
-    return template, _Keyed(dataclasses.replace(plant, **patterns)), values
+    structure = dataclasses.replace(plant, **patterns) if patterns else plant
+    return template, _Keyed(structure), values
 
 
 def _nonzeros(value: np.ndarray) -> np.ndarray:
