@@ -110,10 +110,13 @@ def _batchable(experiment: Experiment) -> Pipeline | None:
 
 
 def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDivergedError,
-             stability: ClosedLoopStability,
+             stability: ClosedLoopStability | None,
              margin_values: tuple[dict[str, float | None], dict[str, str]] | RunError,
              ) -> VariantOutcome:
-    """One variant's record: run's metrics and checks of its trajectory, or its error."""
+    """One variant's record: run's metrics and checks of its trajectory, or its error
+    (in run's order: the stability analysis, the simulation, the loop analysis)."""
+    if stability is None:
+        return VariantOutcome(index, 3, error=str(margin_values))
     if isinstance(run, SimulationDivergedError):
         return VariantOutcome(index, 3, error=str(diverged_error(run, pipeline, stability)))
     if isinstance(margin_values, RunError):
@@ -128,23 +131,29 @@ def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDiverge
 
 
 def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
-        list[ClosedLoopStability],
+        list[ClosedLoopStability | None],
         list[tuple[dict[str, float | None], dict[str, str]] | RunError]]:
     """Each sampled loop's stability, and its reported margins with the reasons of those
-    undefined (all, for an unstable loop) or the IllPosedLoopError run's analysis raises.
+    undefined (all, for an unstable loop) or the RunError run's analysis raises (the
+    stability None when that analysis raised it).
 
     The stable loops' margins are computed together (``reported_margins``); ``margins``
     runs only for a loop the batch does not cover.
     """
-    stabilities = []
+    stabilities: list[ClosedLoopStability | None] = []
     results: list[tuple[dict[str, float | None], dict[str, str]] | RunError] = []
     stable_loops: dict[int, Loop] = {}
     for i, pipeline in enumerate(pipelines):
         # Stability and the loop model one after the other: the minimal plant is shared.
-        stability = closed_loop_stability(pipeline.plant, pipeline.controller)
-        stabilities.append(stability)
-        model = sampled_loop_model(pipeline.plant, pipeline.controller)
         try:
+            stability = closed_loop_stability(pipeline.plant, pipeline.controller)
+        except RunError as error:
+            stabilities.append(None)
+            results.append(error)
+            continue
+        stabilities.append(stability)
+        try:
+            model = sampled_loop_model(pipeline.plant, pipeline.controller)
             model.check_well_posed()
         except RunError as error:
             results.append(error)
