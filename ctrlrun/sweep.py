@@ -142,18 +142,35 @@ def run_variant(experiment: Experiment, index: int) -> VariantOutcome:
         return VariantOutcome(index, 3, error=f"internal error: {type(error).__name__}: {error}")
     signals = result.timeseries.signals
     y = signals["y"] if "y" in signals else signals["y1"]
-    checks = tuple(replace(check, value=_plain(check.value)) for check in result.checks)
-    return VariantOutcome(index, 0 if result.passed else 1,
-                          {name: _plain(value) for name, value in result.metrics.items()},
-                          checks, "", np.asarray(result.timeseries.t), np.asarray(y))
+    return _recorded(VariantOutcome(index, 0 if result.passed else 1, result.metrics,
+                                    result.checks, "", result.timeseries.t, y))
 
 
 def run_chunk(experiments: Sequence[Experiment],
               indices: Sequence[int] | None = None) -> list[VariantOutcome]:
-    """Run variants one after another; ``indices`` (default 0, 1, ...) label the outcomes."""
-    labels = range(len(experiments)) if indices is None else indices
+    """Run variants, together on the batched fast path where they share one linear loop
+    structure, else one after another; ``indices`` (default 0, 1, ...) label them.
+
+    Either way each outcome is what ``run_variant`` records (the fast path equals
+    ``ctrlrun run`` of the variant to 1e-12: ``ctrlrun.batched``).
+    """
+    from ctrlrun.batched import batched_outcomes
+
+    labels = list(range(len(experiments)) if indices is None else indices)
+    batched = batched_outcomes(experiments, indices=labels)
+    if batched is not None:
+        return [_recorded(replace(outcome, error=f"error: {outcome.error}"))
+                if outcome.exit_code == 3 else _recorded(outcome) for outcome in batched]
     return [run_variant(experiment, index)
             for experiment, index in zip(experiments, labels, strict=True)]
+
+
+def _recorded(outcome: VariantOutcome) -> VariantOutcome:
+    """``outcome`` with plain Python values and arrays: what a chunk file stores."""
+    checks = tuple(replace(check, value=_plain(check.value)) for check in outcome.checks)
+    return replace(outcome, metrics={k: _plain(v) for k, v in outcome.metrics.items()},
+                   checks=checks, t=None if outcome.t is None else np.asarray(outcome.t),
+                   y=None if outcome.y is None else np.asarray(outcome.y))
 
 
 def run_sweep(experiment: Experiment, target: Path, *, executor: Executor = SERIAL,

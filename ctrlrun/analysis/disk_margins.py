@@ -24,7 +24,12 @@ from dataclasses import dataclass
 
 from ctrlrun.analysis.frequency import Loop, balanced_sensitivity_peak
 
-__all__ = ["DiskMargins", "disk_gain_margin_db", "disk_margins", "disk_phase_margin_deg"]
+__all__ = ["DISK_MARGINS", "DiskMargins", "disk_gain_margin_db", "disk_margins",
+           "disk_phase_margin_deg"]
+
+#: The disk-margin quantities a run reports (``DiskMargins`` field names).
+DISK_MARGINS = ("disk_margin", "disk_gain_margin_db", "disk_phase_margin_deg",
+                "disk_margin_rad_s")
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ctrlrun.report.index import STATUSES
+from ctrlrun.report.index import KEY_METRICS, STATUSES
 from ctrlrun.report.markdown import (
     _cell,
     _checks_table,
@@ -35,8 +35,8 @@ from ctrlrun.report.sweep_figures import histogram_figure, parameter_figure, res
 from ctrlrun.report.writer import save_figure
 from ctrlrun.result import CheckResult, SweepResult, VariantOutcome
 
-__all__ = ["MAX_FAILURE_ROWS", "WORST_RULE", "build_sweep_report", "rank_variants",
-           "render_sweep_markdown"]
+__all__ = ["MAX_FAILURE_ROWS", "WORST_RULE", "build_sweep_report", "drawn_metrics",
+           "rank_variants", "render_sweep_markdown"]
 
 #: Most rows of the failures table (the worst first); the rest are counted.
 MAX_FAILURE_ROWS = 20
@@ -69,8 +69,11 @@ def build_sweep_report(sweep: SweepResult, folder: Path) -> None:
 
     Notes
     -----
-    Figures: responses.png (overlay and envelope), and for each metric finite in some
-    variant histogram_<metric>.png and parameters_<metric>.png (against each path).
+    Figures: responses.png (overlay and envelope), and for each checked or key metric
+    (``drawn_metrics``) finite in some variant histogram_<metric>.png and
+    parameters_<metric>.png (against each path); every metric is in the statistics
+    table and variants.csv (a figure costs about half a second: 25 metrics drawn twice
+    would cost more than the variants of a small sweep).
     """
     keys, values = _metric_values(sweep.outcomes)
     limits = _limits(sweep.outcomes)
@@ -82,9 +85,10 @@ def build_sweep_report(sweep: SweepResult, folder: Path) -> None:
         paths["responses"]["overlay and min–max envelope"] = [
             _save(figure, folder, "responses")]
     ran = np.array([o.exit_code in _RAN for o in sweep.outcomes], dtype=bool)
+    drawn = drawn_metrics(sweep.outcomes)
     for column, key in enumerate(keys):
         column_values = values[:, column]
-        if not np.isfinite(column_values).any():
+        if key not in drawn or not np.isfinite(column_values).any():
             continue
         limit = limits.get(key, (None, None))
         name = re.sub(r"[^A-Za-z0-9_.-]", "_", key)
@@ -129,8 +133,10 @@ def render_sweep_markdown(sweep: SweepResult,
         "_No variant recorded a response._"])
     histograms = figure_paths.get("histograms", {})
     skipped = [key for i, key in enumerate(keys) if not np.isfinite(values[:, i]).any()]
-    note = ([f"Not drawn (no finite value in any variant): "
-             f"{', '.join(f'`{_code(key)}`' for key in skipped)}.", ""] if skipped else [])
+    note = ["Drawn for the checked metrics and the key metrics of the index; the others "
+            "are in the statistics table above and in `variants.csv`.", ""]
+    note += ([f"Not drawn (no finite value in any variant): "
+              f"{', '.join(f'`{_code(key)}`' for key in skipped)}.", ""] if skipped else [])
     lines += _section("Distributions", [*note, *_figure_lines(histograms, {})])
     if sweep.paths:
         lines += _section("Metrics against parameters",
@@ -139,6 +145,13 @@ def render_sweep_markdown(sweep: SweepResult,
     while lines and not lines[-1]:
         lines.pop()
     return "\n".join(lines) + "\n"
+
+
+def drawn_metrics(outcomes: Sequence[VariantOutcome]) -> set[str]:
+    """The metrics that get figures: those the checks name, and the index's key metrics
+    (with the gain margin beside the phase margin)."""
+    checked = {check.metric for outcome in outcomes for check in outcome.checks}
+    return checked | set(KEY_METRICS) | {"gain_margin_db"}
 
 
 def rank_variants(outcomes: Sequence[VariantOutcome]) -> list[int]:

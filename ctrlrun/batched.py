@@ -1,0 +1,174 @@
+"""The fast path of a sweep: variants of one loop structure run as one batch.
+
+Where every experiment is a linear SISO plant under one traceable feedback law (a PID,
+say) and the variants differ only in values (plant parameters, gains, initial state,
+signals), their loops are rolled out together along a batch axis
+(``ctrlrun.sim.batch_rollout``; with ``simulation.backend: c`` each through the one
+compiled C loop of their structure) and each variant gets exactly the metrics and checks
+``pipeline.run`` reports for it, with only the analysis those need: the sampled loop's
+stability and margins, not the continuous loop, the Routh array, the figures' data or
+the report. Anything else is for the per-variant path: ``batched_outcomes`` says so by
+returning None.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ctrlrun.analysis.batch_margins import REPORTED, reported_margins
+from ctrlrun.analysis.disk_margins import DISK_MARGINS, disk_margins
+from ctrlrun.analysis.frequency import Loop, margins
+from ctrlrun.analysis.sampled_loop import sampled_loop_model
+from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
+from ctrlrun.checks import evaluate_checks
+from ctrlrun.compile import Pipeline, compile_experiment
+from ctrlrun.errors import CtrlrunError, RunError, SimulationDivergedError
+from ctrlrun.pipeline import (
+    REPORTED_MARGINS,
+    UNSTABLE_REASON,
+    diverged_error,
+    trajectory_metrics,
+)
+from ctrlrun.plants.discretize import DiscretePlant
+from ctrlrun.result import VariantOutcome
+from ctrlrun.sim.batch_rollout import same_structure, simulate_batch
+from ctrlrun.sim.engine import Trajectory
+from ctrlrun.spec import Experiment
+from ctrlrun.spec.experiment import MPC_METRICS, STABILITY_CHECKS
+
+__all__ = ["batched_outcomes"]
+
+# Checks whose analysis the fast path leaves to pipeline.run (Routh, structure, Lyapunov).
+_PER_VARIANT_CHECKS = frozenset((*STABILITY_CHECKS, *MPC_METRICS)) - {"closed_loop_stable"}
+
+
+def batched_outcomes(experiments: Sequence[Experiment], *,
+                     indices: Sequence[int] | None = None) -> list[VariantOutcome] | None:
+    """Each experiment's outcome from one batched rollout, or None if they do not batch.
+
+    Parameters
+    ----------
+    experiments : sequence of Experiment
+        Validated variants; they batch when each is a linear SISO plant under a
+        traceable output-feedback law without tuning and all share one loop structure
+        (controller settings but the gains, plant nonzero pattern, sample times, grid).
+    indices : sequence of int or None, default=None
+        ``VariantOutcome.index`` of each (their positions when None).
+
+    Returns
+    -------
+    list of VariantOutcome or None
+        In the order given: metrics and checks equal to ``pipeline.run`` of the same
+        experiment (a diverged variant: exit 3 with run's message), ``t`` and ``y`` for
+        the overlay; None when any experiment needs the per-variant path.
+    """
+    if not experiments:
+        return None
+    pipelines = []
+    for experiment in experiments:
+        pipeline = _batchable(experiment)
+        if pipeline is None:
+            return None
+        pipelines.append(pipeline)
+    plants = [p.sampled_plant for p in pipelines]
+    controllers = [p.controller for p in pipelines]
+    grid = pipelines[0].signals.t
+    if not (same_structure(plants, controllers)
+            and all(np.array_equal(p.signals.t, grid) for p in pipelines)):
+        return None
+    settings = {(p.experiment.simulation.divergence_limit, p.experiment.simulation.backend)
+                for p in pipelines}
+    if len(settings) > 1:
+        return None
+    limit, evaluator = settings.pop()
+    runs = simulate_batch(plants, [p.x0 for p in pipelines], controllers,
+                          [p.signals for p in pipelines], divergence_limit=limit,
+                          evaluator=evaluator)
+    indices = range(len(pipelines)) if indices is None else indices
+    stabilities, margin_values = _loop_analyses(pipelines)
+    return [_outcome(*variant) for variant in zip(indices, pipelines, runs, stabilities,
+                                                  margin_values, strict=True)]
+
+
+def _batchable(experiment: Experiment) -> Pipeline | None:
+    """The compiled experiment if the fast path computes all it reports, else None."""
+    if getattr(experiment.controller, "tuning", None) is not None:
+        return None
+    if any(check.metric in _PER_VARIANT_CHECKS for check in experiment.checks):
+        return None
+    try:
+        pipeline = compile_experiment(experiment)
+    except CtrlrunError:  # the per-variant path reports it as run does
+        return None
+    plant, controller = pipeline.plant, pipeline.controller
+    linear_siso = (pipeline.nonlinear is None and isinstance(pipeline.sampled_plant, DiscretePlant)
+                   and plant.n_inputs == 1 and plant.n_outputs == 1)
+    feedback = (controller.traceable and not controller.measures_state
+                and not pipeline.open_loop and not hasattr(controller, "solve_log"))
+    return pipeline if linear_siso and feedback else None
+
+
+def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDivergedError,
+             stability: ClosedLoopStability | None,
+             margin_values: tuple[dict[str, float | None], dict[str, str]] | RunError,
+             ) -> VariantOutcome:
+    """One variant's record: run's metrics and checks of its trajectory, or its error
+    (in run's order: the stability analysis, the simulation, the loop analysis)."""
+    if stability is None:
+        return VariantOutcome(index, 3, error=str(margin_values))
+    if isinstance(run, SimulationDivergedError):
+        return VariantOutcome(index, 3, error=str(diverged_error(run, pipeline, stability)))
+    if isinstance(margin_values, RunError):
+        return VariantOutcome(index, 3, error=str(margin_values))
+    values, reasons = margin_values
+    check_values = dict(trajectory_metrics(pipeline, run, stability.stable).values)
+    check_values.update(values)
+    checks = evaluate_checks(pipeline.experiment.checks, check_values,
+                             {"closed_loop_stable": stability.stable}, reasons)
+    return VariantOutcome(index, 0 if all(c.passed for c in checks) else 1,
+                          metrics=check_values, checks=checks, t=run.t, y=run.y[0])
+
+
+def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
+        list[ClosedLoopStability | None],
+        list[tuple[dict[str, float | None], dict[str, str]] | RunError]]:
+    """Each sampled loop's stability, and its reported margins with the reasons of those
+    undefined (all, for an unstable loop) or the RunError run's analysis raises (the
+    stability None when that analysis raised it).
+
+    The stable loops' margins are computed together (``reported_margins``); ``margins``
+    runs only for a loop the batch does not cover.
+    """
+    stabilities: list[ClosedLoopStability | None] = []
+    results: list[tuple[dict[str, float | None], dict[str, str]] | RunError] = []
+    stable_loops: dict[int, Loop] = {}
+    for i, pipeline in enumerate(pipelines):
+        # Stability and the loop model one after the other: the minimal plant is shared.
+        try:
+            stability = closed_loop_stability(pipeline.plant, pipeline.controller)
+        except RunError as error:
+            stabilities.append(None)
+            results.append(error)
+            continue
+        stabilities.append(stability)
+        try:
+            model = sampled_loop_model(pipeline.plant, pipeline.controller)
+            model.check_well_posed()
+        except RunError as error:
+            results.append(error)
+            continue
+        results.append((dict.fromkeys(REPORTED_MARGINS),
+                        dict.fromkeys(REPORTED_MARGINS, UNSTABLE_REASON)))
+        if stability.stable:
+            stable_loops[i] = model.loop
+    batched = reported_margins(list(stable_loops.values()))
+    for (i, loop), values in zip(stable_loops.items(), batched, strict=True):
+        if values is None:
+            found = margins(loop)
+            values = {name: getattr(found, name) for name in REPORTED}
+        disk = disk_margins(loop)
+        values = {**values, **{name: getattr(disk, name) for name in DISK_MARGINS}}
+        results[i] = ({name: values[name] for name in REPORTED_MARGINS}, {})
+    return stabilities, results
