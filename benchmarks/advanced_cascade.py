@@ -20,9 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["EXPERIMENT", "NOTE", "seed_loop"]
+__all__ = ["EXPERIMENT", "NOTE", "OUTPUT", "seed_loop"]
 
 EXPERIMENT = Path(__file__).resolve().parents[1] / "experiments" / "kuka_joint_cascade.yaml"
+OUTPUT = "angle"  # the first output in seed_loop()'s record
 NOTE = ("cascade: the seed has no loop for it; the peer is a plain NumPy loop in the seed's "
         "style written for this case (labelled so), not the seed's code. It integrates the "
         "motor by explicit Euler at 1 ms (h·R/L = 0.5 on the electrical pole) where ctrlrun "

@@ -19,9 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["EXPERIMENT", "NOTE", "seed_loop"]
+__all__ = ["EXPERIMENT", "NOTE", "OUTPUT", "seed_loop"]
 
 EXPERIMENT = Path(__file__).resolve().parents[1] / "experiments" / "computed_torque_arm.yaml"
+OUTPUT = "y1"  # the first output in seed_loop()'s record
 NOTE = ("computed torque: the seed has no loop for it; the peer is a plain NumPy Euler loop "
         "in the seed's style written for this case (labelled so), not the seed's code. It "
         "integrates by explicit Euler where ctrlrun takes RK4 steps, so joint angles agree "

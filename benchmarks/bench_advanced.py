@@ -3,7 +3,8 @@
 Each case is a module ``benchmarks/advanced_<family>.py`` holding ``EXPERIMENT`` (the
 experiment file of the case), ``seed_loop()`` (the seed's loop for the same case, copied
 from the tutorial where it has one, else a plain NumPy loop in its style, as ``NOTE``
-says) returning ``t`` and ``y`` (first output) on its own grid. In one process, for
+says) returning ``t`` and the first output (key ``OUTPUT``, default ``y``) on its own
+grid. In one process, for
 each case: the seed loop's wall time; ``ctrlrun.run`` of the experiment (simulation,
 analysis, metrics and checks), first run (CasADi functions built and the loop traced)
 and repeat run; the ratio seed / repeat run; and how far the two responses are apart
@@ -42,12 +43,13 @@ def cases(names: list[str]) -> list[tuple[str, ModuleType]]:
     return [(name, importlib.import_module(f"advanced_{name}")) for name in names or found]
 
 
-def response_gap(result: Result, seed: dict[str, np.ndarray]) -> float:
-    """max |y_ctrlrun − y_seed| on the seed's grid (ctrlrun's output interpolated)."""
+def response_gap(result: Result, seed: dict[str, np.ndarray], compared: str) -> float:
+    """max |y_ctrlrun − y_seed| of the first output on the seed's grid (ctrlrun's output
+    interpolated); ``compared`` names it in the seed's record."""
     t = result.timeseries.t
     y = result.timeseries["y" if "y" in result.timeseries.signals else "y1"]
     inside = seed["t"] <= t[-1]
-    return float(np.max(np.abs(np.interp(seed["t"][inside], t, y) - seed["y"][inside])))
+    return float(np.max(np.abs(np.interp(seed["t"][inside], t, y) - seed[compared][inside])))
 
 
 def measure(name: str, case: ModuleType) -> dict[str, float | str]:
@@ -62,7 +64,8 @@ def measure(name: str, case: ModuleType) -> dict[str, float | str]:
     ratios = paired_ratios(lambda: run(experiment), case.seed_loop, ROUNDS, fast_repeats=3)
     return {"family": name, "note": case.NOTE, "samples": seed["t"].size,
             "seed_s": seed_time, "first_s": first, "repeat_s": repeat,
-            "ratio": statistics.median(ratios), "gap": response_gap(result, seed),
+            "ratio": statistics.median(ratios),
+            "gap": response_gap(result, seed, getattr(case, "OUTPUT", "y")),
             "checks": "all held" if result.passed else "a check failed"}
 
 

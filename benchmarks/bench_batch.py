@@ -26,7 +26,11 @@ paired rounds (``timing.paired_ratios``) so that both sides see the same load. P
 is timed on the first ``--slow`` variants (it is per variant: its rate does not depend
 on how many).
 
+Last, the process pool's scaling from 1 to 2 workers on variants the fast path cannot
+take (``bench_batch_pool.pool_scaling``: a nonlinear plant), target ≥ 1.7×.
+
 Run: .venv/bin/python benchmarks/bench_batch.py [--variants 1000] [--slow 50] [--rounds 3]
+[--pool-variants 40]
 """
 
 from __future__ import annotations
@@ -49,6 +53,7 @@ os.environ.setdefault("CTRLRUN_CACHE_DIR", tempfile.mkdtemp(prefix="ctrlrun-benc
 import control
 import numpy as np
 import scipy
+from bench_batch_pool import pool_scaling
 from scipy.linalg import expm
 from timing import paired_ratios
 
@@ -198,6 +203,8 @@ def main() -> None:
     parser.add_argument("--variants", type=int, default=1000)
     parser.add_argument("--slow", type=int, default=50, help="variants timed for peer (a)")
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--pool-variants", type=int, default=40,
+                        help="nonlinear variants for the process-pool scaling")
     args = parser.parse_args()
     experiments, params = variants(args.variants)
     compiled, _ = variants(args.variants, "c")
@@ -245,6 +252,12 @@ def main() -> None:
     print(f"  target: ≥ 5000 variants/s; {platform.machine()}, {platform.python_version()}, "
           f"ctrlrun {ctrlrun.__version__}, numpy {np.__version__}, scipy {scipy.__version__}, "
           f"control {control.__version__}; {date.today()}")
+    # Variants the fast path cannot take (a nonlinear plant): the process pool's scaling.
+    pool = pool_scaling(args.pool_variants)
+    print(f"{args.pool_variants:.0f} variants of the nonlinear pendulum under PID: serial "
+          f"{pool['serial_s']:.2f} s, process pool of 2 {pool['pool_s']:.2f} s "
+          f"({pool['pool_ratio']:.2f}×, target ≥ 1.7×), Dask LocalCluster of 2 "
+          f"{pool['dask_local_s']:.2f} s with its start ({pool['dask_ratio']:.2f}×)")
 
 
 if __name__ == "__main__":
