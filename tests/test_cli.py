@@ -1,6 +1,8 @@
 """The command line as a user drives it: exit codes, first stderr lines, outputs."""
 
 import json
+import subprocess
+import sys
 import textwrap
 from pathlib import Path
 
@@ -172,3 +174,11 @@ def test_cli_run_records_set_overrides_and_hashes_the_resolved_experiment(tmp_pa
     assert run(exp, "e")["experiment_sha256"] != first["experiment_sha256"]
     header = (tmp_path / "a" / "report.md").read_text(encoding="utf-8").splitlines()[4]
     assert header == "Overrides (`--set`): `controller.kp=20`, `controller.ki=3`."
+
+
+def test_cli_python_dash_m_ctrlrun_is_the_command():
+    # `python -m ctrlrun` runs the same entry point as the console script.
+    out = subprocess.run([sys.executable, "-m", "ctrlrun", "validate",
+                          "experiments/oven_pid.yaml"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "experiments/oven_pid.yaml: valid"
