@@ -5,7 +5,10 @@
 # control_total_variation, Σ|u[k+1] - u[k]|, asserts that chattering: compare smc_seed_sat.
 version: 1
 name: smc-seed-sign
-description: The seed's sliding-mode control with ideal (sign) switching, which chatters at the sample rate.
+description: >
+  The seed's sliding-mode control with ideal (sign) switching, which chatters at the
+  sample rate. Against the boundary layer (smc_seed_sat.yaml), measured: control total
+  variation 11046 against 33.4, reaching time 4.71 s against 4.71 s.
 plant:
   kind: nonlinear
   states: {x: 0.0, x_dot: 0.0}
