@@ -49,7 +49,8 @@ class DiskMargins:
 def disk_margins(loop: Loop) -> DiskMargins:
     """The symmetric (skew 0) disk margins of ``loop`` (Seiler et al. 2020)."""
     peak, omega = balanced_sensitivity_peak(loop)
-    alpha = 0.0 if math.isinf(peak) else 1.0 / peak
+    # |S − T| ≡ 0 (L ≡ 1: the loop never nears −1 however its gain moves) leaves α infinite.
+    alpha = 0.0 if math.isinf(peak) else math.inf if peak == 0 else 1.0 / float(peak)
     return DiskMargins(alpha, disk_gain_margin_db(alpha), disk_phase_margin_deg(alpha), omega)
 
 
