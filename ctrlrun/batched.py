@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ctrlrun.analysis.batch_disk_margins import batched_disk_margins
 from ctrlrun.analysis.batch_margins import REPORTED, reported_margins
 from ctrlrun.analysis.disk_margins import DISK_MARGINS, disk_margins
 from ctrlrun.analysis.frequency import Loop, margins
@@ -138,8 +139,9 @@ def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
     undefined (all, for an unstable loop) or the RunError run's analysis raises (the
     stability None when that analysis raised it).
 
-    The stable loops' margins are computed together (``reported_margins``); ``margins``
-    runs only for a loop the batch does not cover.
+    The stable loops' margins are computed together (``reported_margins``,
+    ``batched_disk_margins``); ``margins`` or ``disk_margins`` runs only for a loop the
+    batch does not cover.
     """
     stabilities: list[ClosedLoopStability | None] = []
     results: list[tuple[dict[str, float | None], dict[str, str]] | RunError] = []
@@ -164,11 +166,13 @@ def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
         if stability.stable:
             stable_loops[i] = model.loop
     batched = reported_margins(list(stable_loops.values()))
-    for (i, loop), values in zip(stable_loops.items(), batched, strict=True):
+    disks = batched_disk_margins(list(stable_loops.values()))
+    for (i, loop), values, disk in zip(stable_loops.items(), batched, disks, strict=True):
         if values is None:
             found = margins(loop)
             values = {name: getattr(found, name) for name in REPORTED}
-        disk = disk_margins(loop)
+        if disk is None:
+            disk = disk_margins(loop)
         values = {**values, **{name: getattr(disk, name) for name in DISK_MARGINS}}
         results[i] = ({name: values[name] for name in REPORTED_MARGINS}, {})
     return stabilities, results

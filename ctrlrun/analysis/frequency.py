@@ -37,9 +37,11 @@ from ctrlrun.analysis.crossings import (
 from ctrlrun.analysis.delay_line import DENSE_ORDER, characteristic_zero_count
 
 __all__ = [
+    "BALANCED_POLISH_SPAN",
     "Crossing",
     "Loop",
     "Margins",
+    "balanced_log_slope",
     "balanced_sensitivity_peak",
     "default_frequency_grid",
     "frequency_response",
@@ -67,6 +69,8 @@ _LIGHT_DAMPING = 0.3
 _PEAKS_REFINED = 6
 # The label of the balanced sensitivity |S − T|/2 among the peaks.
 _BALANCED = "|S − T|/2"
+#: The balanced peak's frequency is polished within this relative span of the search's.
+BALANCED_POLISH_SPAN = 1e-6
 _UNSTABLE_NOTE = "closed loop unstable: margins measure distance to the boundary only"
 
 
@@ -502,9 +506,50 @@ def balanced_sensitivity_peak(loop: Loop) -> tuple[float, float]:
     """sup over ω of |S − T|/2 = |1 − L|/(2·|1 + L|), and where (rad/s; inf as ω → ∞).
 
     The peak whose inverse is the symmetric disk margin (``disk_margins``), searched
-    on ``sensitivity_peak``'s grid and refined the same way.
+    on ``sensitivity_peak``'s grid and refined the same way; an interior peak's
+    frequency is then polished to machine precision (``polish_balanced_peak``).
     """
-    return _peak(loop, _peak_grid(loop), _balanced_abs, [], _BALANCED)
+    value, omega = _peak(loop, _peak_grid(loop), _balanced_abs, [], _BALANCED)
+    if not 0.0 < omega < _nyquist(loop):
+        return value, omega
+    lo, hi = omega * (1.0 - BALANCED_POLISH_SPAN), omega * (1.0 + BALANCED_POLISH_SPAN)
+    slope = scalar_function(lambda w: balanced_log_slope(*_num_den_slopes(loop, w)))
+    if not slope(lo) > 0.0 > slope(hi):
+        return value, omega
+    omega = optimize.brentq(slope, lo, hi, xtol=1e-300, rtol=4.0 * np.finfo(float).eps)
+    return scalar_function(_balanced_abs(loop))(omega), omega
+
+
+def balanced_log_slope(n: np.ndarray, d: np.ndarray, dn: np.ndarray, dd: np.ndarray
+                       ) -> np.ndarray:
+    """d/dω of ln|S − T| = ln|d − n| − ln|d + n| from n, d and their ω-derivatives.
+
+    Its root is where |S − T|/2 peaks: located from a slope, not from values flat to
+    rounding there, that frequency is fixed to machine precision whatever the search
+    found first (Brent on values pins it to √ε only), so a batched search agrees with
+    ``balanced_sensitivity_peak`` to rounding.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return ((dd - dn) / (d - n) - (dd + dn) / (d + n)).real
+
+
+def _num_den_slopes(loop: Loop, omega: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``_num_den`` and the ω-derivatives of both (per rad/s), dead time included."""
+    omega = np.asarray(omega, dtype=float)
+    n, d = _num_den(loop, omega)
+    if loop.shifted is not None:
+        num, den = loop.shifted
+        x = np.expm1(1j * omega * loop.dt)
+        dx = 1j * loop.dt * (x + 1.0)
+    else:
+        num, den = loop.num, loop.den
+        x = 1j * omega if loop.dt is None else np.exp(1j * omega * loop.dt)
+        dx = np.full_like(x, 1j) if loop.dt is None else 1j * loop.dt * x
+    dn = np.polyval(np.polyder(num), x) * dx
+    if loop.delay:
+        dn = dn * np.exp(-1j * omega * loop.delay) - 1j * loop.delay * n
+    return n, d, dn, np.polyval(np.polyder(den), x) * dx
 
 
 def _peak_grid(loop: Loop) -> np.ndarray:
