@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ctrlrun.analysis.batch_disk_margins import batched_disk_margins
-from ctrlrun.analysis.batch_margins import REPORTED, reported_margins
+from ctrlrun.analysis.batch_margins import REPORTED, loop_groups, reported_margins
 from ctrlrun.analysis.disk_margins import DISK_MARGINS, disk_margins
 from ctrlrun.analysis.frequency import Loop, margins
 from ctrlrun.analysis.sampled_loop import sampled_loop_model
@@ -165,8 +165,9 @@ def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
                         dict.fromkeys(REPORTED_MARGINS, UNSTABLE_REASON)))
         if stability.stable:
             stable_loops[i] = model.loop
-    batched = reported_margins(list(stable_loops.values()))
-    disks = batched_disk_margins(list(stable_loops.values()))
+    loops = list(stable_loops.values())
+    groups = loop_groups(loops)
+    batched, disks = reported_margins(loops, groups), batched_disk_margins(loops, groups)
     for (i, loop), values, disk in zip(stable_loops.items(), batched, disks, strict=True):
         if values is None:
             found = margins(loop)

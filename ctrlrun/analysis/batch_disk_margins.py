@@ -1,12 +1,13 @@
 """The symmetric disk margins of many stable discrete loops at once, as ``disk_margins``.
 
 For a sweep's variants: |S − T|/2 of each loop on the shared grid of
-``reported_margins`` (ω = 0 added), its largest local maxima refined by golden sections
-on all variants together, and the winner's frequency polished by bisection on the slope
-of ln|S − T| to machine precision, as ``balanced_sensitivity_peak`` polishes its own, so
-the two agree to rounding. Loops this does not cover (a continuous loop, dead time, no
-``shifted`` form, 1 + L = 0 on the grid, two peaks within 1e-9 of each other, no slope
-sign change around the peak) get None: the caller runs ``disk_margins`` for them.
+``reported_margins`` (``loop_groups``: the response is evaluated once for both; ω = 0
+added), its largest local maxima refined by golden sections on all variants together,
+and the winner's frequency polished by bisection on the slope of ln|S − T| to machine
+precision, as ``balanced_sensitivity_peak`` polishes its own, so the two agree to
+rounding. Loops this does not cover (a continuous loop, dead time, no ``shifted`` form,
+1 + L = 0 on the grid, two peaks within 1e-9 of each other, no slope sign change around
+the peak) get None: the caller runs ``disk_margins`` for them.
 """
 
 from __future__ import annotations
@@ -20,9 +21,10 @@ from ctrlrun.analysis.batch_margins import (
     _BISECTIONS,
     _GOLDEN_STEPS,
     _INVERSE_GOLDEN,
-    _grid,
+    LoopGroup,
     _horner,
     _Response,
+    loop_groups,
 )
 from ctrlrun.analysis.disk_margins import DiskMargins, disk_gain_margin_db, disk_phase_margin_deg
 from ctrlrun.analysis.frequency import BALANCED_POLISH_SPAN, Loop, balanced_log_slope
@@ -35,24 +37,23 @@ _TIE_RTOL = 1e-9
 _SAME_PEAK_RTOL = 1e-4
 
 
-def batched_disk_margins(loops: Sequence[Loop]) -> list[DiskMargins | None]:
+def batched_disk_margins(loops: Sequence[Loop], groups: Sequence[LoopGroup] | None = None
+                         ) -> list[DiskMargins | None]:
     """The disk margins of each closed-loop-stable loop, or None where not covered.
 
-    Loops are batched by their polynomial sizes and sample time, as ``reported_margins``.
+    ``groups`` are ``loop_groups(loops)``, the responses ``reported_margins`` also reads
+    (computed here when None).
     """
     results: list[DiskMargins | None] = [None] * len(loops)
-    groups: dict[tuple[int, int, float], list[int]] = {}
-    for i, loop in enumerate(loops):
-        if loop.dt is not None and not loop.delay and loop.shifted is not None:
-            key = (loop.shifted[0].size, loop.shifted[1].size, loop.dt)
-            groups.setdefault(key, []).append(i)
-    for (_, _, h), members in groups.items():
-        num = np.array([loops[i].shifted[0] for i in members])
-        den = np.array([loops[i].shifted[1] for i in members])
-        omega = np.concatenate([[0.0], _grid(num, den, h)])
+    for group in loop_groups(loops) if groups is None else groups:
+        response = group.response
+        every = np.arange(len(group.members))
         with np.errstate(divide="ignore", invalid="ignore"):
-            peaks = _group_peaks(_Response(num, den, h), omega)
-        for i, (value, omega) in zip(members, peaks, strict=True):
+            values = np.concatenate(
+                [_balanced(response, every, np.zeros((every.size, 1))),
+                 np.abs(group.d - group.n) / (2.0 * np.abs(group.d + group.n))], axis=1)
+            peaks = _group_peaks(response, np.concatenate([[0.0], group.grid]), values)
+        for i, (value, omega) in zip(group.members, peaks, strict=True):
             if value is not None:
                 alpha = 1.0 / value
                 results[i] = DiskMargins(alpha, disk_gain_margin_db(alpha),
@@ -84,11 +85,12 @@ def _derivative(coefficients: np.ndarray) -> np.ndarray:
     return coefficients[:, :-1] * np.arange(size - 1, 0, -1)
 
 
-def _group_peaks(response: _Response, omega: np.ndarray) -> list[tuple[float | None, float]]:
-    """(sup |S − T|/2, where) per loop, or (None, nan) where the batch cannot vouch."""
-    n_loops = response.num.shape[0]
+def _group_peaks(response: _Response, omega: np.ndarray, values: np.ndarray
+                 ) -> list[tuple[float | None, float]]:
+    """(sup |S − T|/2, where) per loop from its ``values`` on ``omega``, or (None, nan)
+    where the batch cannot vouch."""
+    n_loops = values.shape[0]
     every = np.arange(n_loops)
-    values = _balanced(response, every, np.broadcast_to(omega, (n_loops, omega.size)))
     values = np.where(np.isnan(values), 0.0, values)
     covered = np.all(np.isfinite(values), axis=1)
     padded = np.pad(values, ((0, 0), (1, 1)), constant_values=-np.inf)

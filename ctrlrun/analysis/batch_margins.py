@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from ctrlrun.analysis.crossings import RESIDUAL_TOL, merge_near_duplicates
 from ctrlrun.analysis.frequency import Loop, _phase_margin_deg
 
-__all__ = ["REPORTED", "reported_margins"]
+__all__ = ["REPORTED", "LoopGroup", "loop_groups", "reported_margins"]
 
 #: The margins a run reports in its metrics (``Margins`` field names).
 REPORTED = ("gain_margin", "gain_margin_db", "phase_margin_deg", "delay_margin_s",
@@ -35,26 +36,6 @@ _PEAKS_REFINED = 3
 _POLE_RTOL = 1e-12
 _ON_AXIS_DEG = 1e-9
 _INVERSE_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
-
-
-def reported_margins(loops: Sequence[Loop]) -> list[dict[str, float | None] | None]:
-    """The reported margins of each closed-loop-stable loop, or None where not covered.
-
-    Every loop must be known stable (the margins of an unstable loop are not reported);
-    loops are batched by their polynomial sizes and sample time.
-    """
-    results: list[dict[str, float | None] | None] = [None] * len(loops)
-    groups: dict[tuple[int, int, float], list[int]] = {}
-    for i, loop in enumerate(loops):
-        if loop.dt is not None and not loop.delay and loop.shifted is not None:
-            key = (loop.shifted[0].size, loop.shifted[1].size, loop.dt)
-            groups.setdefault(key, []).append(i)
-    for (_, _, h), members in groups.items():
-        num = np.array([loops[i].shifted[0] for i in members])
-        den = np.array([loops[i].shifted[1] for i in members])
-        for i, values in zip(members, _group_margins(num, den, h), strict=True):
-            results[i] = values
-    return results
 
 
 def _horner(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -76,14 +57,55 @@ class _Response:
         return _horner(self.num[rows], x), _horner(self.den[rows], x)
 
 
-def _group_margins(num: np.ndarray, den: np.ndarray, h: float
-                   ) -> list[dict[str, float | None] | None]:
-    response = _Response(num, den, h)
-    n_loops = num.shape[0]
-    every = np.arange(n_loops)
-    grid = _grid(num, den, h)
-    omega = np.broadcast_to(grid, (n_loops, grid.size))
-    n, d = response.at(every, omega)
+@dataclass(frozen=True, eq=False)
+class LoopGroup:
+    """Loops batched together (indices into the caller's list), their responses, the
+    shared grid (rad/s) and n(x), d(x) on it (loops along the first axis)."""
+
+    members: list[int]
+    response: _Response
+    grid: np.ndarray
+    n: np.ndarray
+    d: np.ndarray
+
+
+def loop_groups(loops: Sequence[Loop]) -> list[LoopGroup]:
+    """The loops the batch covers, grouped by polynomial sizes and sample time, each
+    group's response evaluated once on its grid (shared by the margins and the disk
+    margins)."""
+    keyed: dict[tuple[int, int, float], list[int]] = {}
+    for i, loop in enumerate(loops):
+        if loop.dt is not None and not loop.delay and loop.shifted is not None:
+            key = (loop.shifted[0].size, loop.shifted[1].size, loop.dt)
+            keyed.setdefault(key, []).append(i)
+    groups = []
+    for (_, _, h), members in keyed.items():
+        num = np.array([loops[i].shifted[0] for i in members])
+        den = np.array([loops[i].shifted[1] for i in members])
+        response, grid = _Response(num, den, h), _grid(num, den, h)
+        n, d = response.at(np.arange(len(members)),
+                           np.broadcast_to(grid, (len(members), grid.size)))
+        groups.append(LoopGroup(members, response, grid, n, d))
+    return groups
+
+
+def reported_margins(loops: Sequence[Loop], groups: Sequence[LoopGroup] | None = None
+                     ) -> list[dict[str, float | None] | None]:
+    """The reported margins of each closed-loop-stable loop, or None where not covered.
+
+    Every loop must be known stable (the margins of an unstable loop are not reported);
+    ``groups`` are ``loop_groups(loops)`` (computed here when None).
+    """
+    results: list[dict[str, float | None] | None] = [None] * len(loops)
+    for group in loop_groups(loops) if groups is None else groups:
+        for i, values in zip(group.members, _group_margins(group), strict=True):
+            results[i] = values
+    return results
+
+
+def _group_margins(group: LoopGroup) -> list[dict[str, float | None] | None]:
+    response, grid, n, d = group.response, group.grid, group.n, group.d
+    n_loops = n.shape[0]
     with np.errstate(divide="ignore", invalid="ignore"):
         log_gain = np.log(np.abs(n)) - np.log(np.abs(d))
         product = n * np.conj(d)
@@ -102,7 +124,7 @@ def _group_margins(num: np.ndarray, den: np.ndarray, h: float
         gain_rows, gain_w = _roots(log_gain_at, log_gain, grid)
         phase_rows, phase_w = _roots(sine_at, sine, grid)
         peak, peak_finite = _sensitivity_peak(response, sensitivity, grid)
-    pole_free = _pole_free_ends(den)
+    pole_free = _pole_free_ends(response.den)
     results: list[dict[str, float | None] | None] = []
     for i in range(n_loops):
         if not peak_finite[i] or np.max(np.abs(sine[i][np.isfinite(sine[i])]),
