@@ -36,6 +36,8 @@ _PEAKS_REFINED = 3
 _POLE_RTOL = 1e-12
 _ON_AXIS_DEG = 1e-9
 _INVERSE_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+# A crossing: ω (rad/s), n·conj(d), ∠L (rad), |d|/|n| = 1/|L|, and whether d = 0 there.
+_Crossing = tuple[float, complex, float, float, bool]
 
 
 def _horner(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -124,19 +126,38 @@ def _group_margins(group: LoopGroup) -> list[dict[str, float | None] | None]:
         gain_rows, gain_w = _roots(log_gain_at, log_gain, grid)
         phase_rows, phase_w = _roots(sine_at, sine, grid)
         peak, peak_finite = _sensitivity_peak(response, sensitivity, grid)
-    pole_free = _pole_free_ends(response.den)
-    results: list[dict[str, float | None] | None] = []
-    for i in range(n_loops):
-        if not peak_finite[i] or np.max(np.abs(sine[i][np.isfinite(sine[i])]),
-                                        initial=0.0) <= 1e-9:
-            results.append(None)  # L real everywhere, or 1 + L = 0 on the axis: margins
-            continue
-        gains = [float(w) for w in gain_w[gain_rows == i] if 0.0 < w < response.nyquist]
-        ends = [w for w, free in zip((0.0, response.nyquist), pole_free[i], strict=True)
-                if free]
-        phases = _phase_crossovers(response, i, [*phase_w[phase_rows == i], *ends])
-        results.append(_choose(response, i, gains, phases, float(peak[i])))
-    return results
+    covered = [bool(peak_finite[i]) and np.max(np.abs(sine[i][np.isfinite(sine[i])]),
+                                                initial=0.0) > 1e-9 for i in range(n_loops)]
+    inside = (gain_w > 0.0) & (gain_w < response.nyquist)
+    gains = _at_crossings(response, gain_rows, gain_w, inside)
+    candidates: list[list[float]] = [[] for _ in range(n_loops)]
+    for row, w in zip(phase_rows.tolist(), phase_w.tolist(), strict=True):
+        candidates[row].append(w)
+    for row, end in zip(*np.nonzero(_pole_free_ends(response.den)), strict=True):
+        candidates[row].append((0.0, response.nyquist)[end])
+    merged = [merge_near_duplicates(c) for c in candidates]
+    rows = np.repeat(np.arange(n_loops), [len(m) for m in merged])
+    phases = _at_crossings(response, rows, np.array([w for m in merged for w in m]), None)
+    # L = −1 nowhere on the grid and not real everywhere; else ``margins`` is run.
+    return [_choose(gains.get(i, []), phases.get(i, []), float(peak[i])) if covered[i]
+            else None for i in range(n_loops)]
+
+
+def _at_crossings(response: _Response, rows: np.ndarray, omega: np.ndarray,
+                  keep: np.ndarray | None) -> dict[int, list[_Crossing]]:
+    """Per row, its crossings (``keep`` of them; ascending ω as given) with L there: the
+    response at all of them in one evaluation."""
+    if keep is not None:
+        rows, omega = rows[keep], omega[keep]
+    n, d = response.at(rows, omega[:, None])
+    n, d = n[:, 0], d[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        product, ratio = n * np.conj(d), np.abs(d) / np.abs(n)
+    found: dict[int, list[_Crossing]] = {}
+    for crossing in zip(rows.tolist(), omega.tolist(), product.tolist(), np.angle(product).tolist(),
+                        ratio.tolist(), (d == 0).tolist(), strict=True):
+        found.setdefault(crossing[0], []).append(crossing[1:])
+    return found
 
 
 def _grid(num: np.ndarray, den: np.ndarray, h: float) -> np.ndarray:
@@ -187,17 +208,6 @@ def _pole_free_ends(den: np.ndarray) -> np.ndarray:
     return np.stack([at_zero > _POLE_RTOL * size, at_nyquist > _POLE_RTOL * size], axis=1)
 
 
-def _phase_crossovers(response: _Response, row: int, candidates: list[float]) -> list[float]:
-    """The candidates where L is finite, real and negative (``margins``' test)."""
-    omega = np.array(merge_near_duplicates([float(w) for w in candidates]), dtype=float)
-    if omega.size == 0:
-        return []
-    n, d = response.at(np.full(omega.size, row), omega[:, None])
-    value = (n * np.conj(d))[:, 0]
-    keep = (d[:, 0] != 0) & (value.real < 0) & (np.abs(value.imag) <= RESIDUAL_TOL * np.abs(value))
-    return [float(w) for w in omega[keep]]
-
-
 def _sensitivity_peak(response: _Response, values: np.ndarray, grid: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
     """max |S| over [0, π/h] per loop (grid maxima refined), and whether it is finite."""
@@ -233,26 +243,28 @@ def _sensitivity_peak(response: _Response, values: np.ndarray, grid: np.ndarray
     return best, finite
 
 
-def _choose(response: _Response, row: int, gains: list[float], phases: list[float],
-            peak: float) -> dict[str, float | None] | None:
-    """``margins``' choice among the crossings (stable loop), or None on the critical point."""
+def _choose(gains: list[_Crossing], candidates: list[_Crossing], peak: float
+            ) -> dict[str, float | None] | None:
+    """``margins``' choice among the crossings (stable loop), or None on the critical point.
+
+    A phase crossover counts where L is finite, real and negative (``margins``' test).
+    """
+    phases = [(w, r) for w, value, _, r, pole in candidates
+              if not pole and value.real < 0 and abs(value.imag) <= RESIDUAL_TOL * abs(value)]
     gm = gm_db = math.inf
     phase_crossover = gain_crossover = None
     if phases:
-        n, d = response.at(np.full(len(phases), row), np.array(phases)[:, None])
-        values = (np.abs(d) / np.abs(n))[:, 0]
-        best = int(np.argmin([abs(math.log(v)) for v in values]))
-        gm, phase_crossover = float(values[best]), phases[best]
+        best = int(np.argmin([abs(math.log(r)) for _, r in phases]))
+        phase_crossover, gm = phases[best]
         gm_db = 20.0 * math.log10(gm)
     pm, delay = math.inf, math.inf
     if gains:
-        n, d = response.at(np.full(len(gains), row), np.array(gains)[:, None])
-        pms = [_phase_margin_deg(a) for a in np.angle((n * np.conj(d))[:, 0])]
+        pms = [_phase_margin_deg(angle) for _, _, angle, _, _ in gains]
         if min(abs(p) for p in pms) <= _ON_AXIS_DEG:
             return None
         best = int(np.argmin([abs(p) for p in pms]))
-        pm, gain_crossover = float(pms[best]), gains[best]
-        delay = min(math.radians(p % 360.0) / w for p, w in zip(pms, gains, strict=True))
+        pm, gain_crossover = float(pms[best]), gains[best][0]
+        delay = min(math.radians(p % 360.0) / w for p, (w, *_) in zip(pms, gains, strict=True))
     return {"gain_margin": gm, "gain_margin_db": gm_db, "phase_margin_deg": pm,
             "delay_margin_s": delay, "sensitivity_peak": peak,
             "gain_crossover_rad_s": gain_crossover, "phase_crossover_rad_s": phase_crossover}
