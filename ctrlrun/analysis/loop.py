@@ -52,14 +52,18 @@ class LoopModel:
 
     @functools.cached_property
     def loop(self) -> Loop:
-        """L = C·G·e^{−s·delay} (formed once: every analysis of the model reads it)."""
-        num = np.polymul(self.controller[0], self.plant[0])
-        den = np.polymul(self.controller[1], self.plant[1])
+        """L = C·G·e^{−s·delay} (formed once: every analysis of the model reads it).
+
+        Products by ``np.convolve``: ``np.polymul``'s values without its poly1d round trip
+        (a sweep forms thousands); the leading zeros it would trim ``Loop`` drops.
+        """
+        num = np.convolve(self.controller[0], self.plant[0])
+        den = np.convolve(self.controller[1], self.plant[1])
         shifted = None
         if self.shifted is not None:
             (plant_num, plant_den), (controller_num, controller_den) = self.shifted
-            shifted = (np.polymul(controller_num, plant_num),
-                       np.polymul(controller_den, plant_den))
+            shifted = (np.convolve(controller_num, plant_num),
+                       np.convolve(controller_den, plant_den))
         return Loop(num, den, self.dt, self.delay, shifted)
 
     def rational_loop(self, pade_order: int = PADE_ORDER) -> tuple[np.ndarray, np.ndarray]:
