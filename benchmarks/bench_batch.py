@@ -53,7 +53,7 @@ os.environ.setdefault("CTRLRUN_CACHE_DIR", tempfile.mkdtemp(prefix="ctrlrun-benc
 import control
 import numpy as np
 import scipy
-from bench_batch_pool import pool_scaling
+from bench_batch_pool import cpu_ceiling, pool_scaling
 from scipy.linalg import expm
 from timing import paired_ratios
 
@@ -257,7 +257,8 @@ def main() -> None:
     print(f"{args.pool_variants:.0f} variants of the nonlinear pendulum under PID: serial "
           f"{pool['serial_s']:.2f} s, process pool of 2 {pool['pool_s']:.2f} s "
           f"({pool['pool_ratio']:.2f}×, target ≥ 1.7×), Dask LocalCluster of 2 "
-          f"{pool['dask_local_s']:.2f} s with its start ({pool['dask_ratio']:.2f}×)")
+          f"{pool['dask_local_s']:.2f} s with its start ({pool['dask_ratio']:.2f}×); this "
+          f"machine's ceiling (a busy loop, serial / pool of 2): {cpu_ceiling():.2f}×")
 
 
 if __name__ == "__main__":

@@ -57,6 +57,28 @@ def timed_run(tasks: list[tuple[str, ...]], executor: Executor) -> tuple[float, 
     return time.perf_counter() - start, outcomes
 
 
+def _busy(count: int) -> float:
+    """Wall time (s) of a pure-Python loop of ``count`` additions (no numpy, no I/O)."""
+    start = time.perf_counter()
+    total = 0
+    for i in range(count):
+        total += i
+    return time.perf_counter() - start
+
+
+def cpu_ceiling(rounds: int = 3, count: int = 10_000_000) -> float:
+    """The most two processes can gain here: a busy loop twice in a row over the same two
+    loops in a pool of 2 (the median of ``rounds``). On a machine whose second core is
+    shared (a hyperthread, a busy host) it is below 2, and no pool can beat it."""
+    ratios = []
+    for _ in range(rounds):
+        serial = _busy(count) + _busy(count)
+        start = time.perf_counter()
+        run_tasks(_busy, [count, count], Executor(2), lambda i, r: None, chunk_size=1)
+        ratios.append(serial / (time.perf_counter() - start))
+    return float(np.median(ratios))
+
+
 def pool_scaling(n_variants: int = 40) -> dict[str, float]:
     """Wall times (s) of ``n_variants`` variants serial, in a pool of 2 and on Dask (2).
 
@@ -93,7 +115,8 @@ def main() -> None:
               f"{numbers['serial_s'] / seconds:.2f}× |")
     print(f"\nprocess pool 1 → 2 workers: {numbers['pool_ratio']:.2f}× (target ≥ {TARGET}×); "
           f"its first, cold start (forkserver imports, 2 variants): "
-          f"{numbers['pool_cold_start_s']:.2f} s")
+          f"{numbers['pool_cold_start_s']:.2f} s; this machine's ceiling (a pure-Python "
+          f"busy loop, serial / pool of 2): {cpu_ceiling():.2f}×")
 
 
 if __name__ == "__main__":
