@@ -10,15 +10,26 @@ from typing import Any
 
 import numpy as np
 
+from ctrlrun.report.markdown_parts import (
+    code_text,
+    one_line,
+    section_lines,
+    table_cell,
+    table_lines,
+)
 from ctrlrun.result import CheckResult, Result
 
 __all__ = [
     "METRIC_DEFINITIONS",
+    "checks_table",
+    "figure_lines",
     "format_number",
     "format_roots",
     "format_value",
+    "limit_text",
     "margins_table",
     "matrix_table",
+    "pairs_table",
     "render_markdown",
     "unit_circle_decimals",
     "unit_of",
@@ -111,19 +122,20 @@ def render_markdown(result: Result, figure_paths: Mapping[str, Sequence[str | Pu
     """
     lines: list[str] = [f"# {result.name}", "", *_description(result), _summary(result), "",
                         *_overrides(result)]
-    lines += _section("Plant", _pairs_table(("Parameter", "Value"), result.plant_table))
-    lines += _section("Controller", _pairs_table(("Parameter", "Value"), result.controller_table))
-    lines += _section("Metrics", _metrics_table(result.metrics))
-    lines += _section("Checks", _checks_table(result.checks))
+    lines += section_lines("Plant", pairs_table(("Parameter", "Value"), result.plant_table))
+    lines += section_lines("Controller",
+                           pairs_table(("Parameter", "Value"), result.controller_table))
+    lines += section_lines("Metrics", _metrics_table(result.metrics))
+    lines += section_lines("Checks", checks_table(result.checks))
     from ctrlrun.report.loop_markdown import loop_sections
     from ctrlrun.report.structure_markdown import STRUCTURE_KEYS, structure_sections
 
     if any(key in result.analysis for key in STRUCTURE_KEYS):
-        lines += _section("Structure", structure_sections(result.analysis, level=3))
+        lines += section_lines("Structure", structure_sections(result.analysis, level=3))
     if "mpc" in result.analysis:
         from ctrlrun.report.mpc_markdown import mpc_section
 
-        lines += _section("Predictive control", mpc_section(result.analysis["mpc"]))
+        lines += section_lines("Predictive control", mpc_section(result.analysis["mpc"]))
     others = {k: v for k, v in result.analysis.items()
               if k not in ("loop", "mpc", *STRUCTURE_KEYS)}
     analysis = _render_mapping(others, level=3)
@@ -133,16 +145,16 @@ def render_markdown(result: Result, figure_paths: Mapping[str, Sequence[str | Pu
                  if loop.get("sample_time") else "### Loop L = C·G")
         analysis += [*([""] if analysis else []), title, "", *loop_sections(loop, level=4)]
         analysis += [f"- {note}" for note in loop.get("notes", [])] + [""]
-    lines += _section("Analysis", analysis)
+    lines += section_lines("Analysis", analysis)
     captions = {}
     if result.loop_analysis is not None:
         from ctrlrun.report.loop_markdown import closed_loop_step_label
 
         captions["closed_loop_step"] = closed_loop_step_label(result.loop_analysis)
-    lines += _section("Figures", _figure_lines(figure_paths, captions))
+    lines += section_lines("Figures", figure_lines(figure_paths, captions))
     if result.notes:
-        lines += _section("Notes", [f"- {_inline(note)}" for note in result.notes])
-    lines += _section("Reproducibility", _reproducibility(result))
+        lines += section_lines("Notes", [f"- {one_line(note)}" for note in result.notes])
+    lines += section_lines("Reproducibility", _reproducibility(result))
     while lines and not lines[-1]:
         lines.pop()
     return "\n".join(lines) + "\n"
@@ -225,14 +237,14 @@ def format_value(value: Any, key: str = "", *, with_unit: bool = False) -> str:
     if _as_complex(value) is not None:
         return format_roots([_as_complex(value)])
     if isinstance(value, str):
-        return _cell(value)
+        return table_cell(value)
     if isinstance(value, list | tuple | np.ndarray):
         items = list(value)
         roots = _as_roots(items, key)
         if roots is not None:
             return format_roots(roots, unit_circle=key.endswith("_z"))
         return ", ".join(format_value(item, key) for item in items) or _UNDEFINED
-    return _cell(str(value))
+    return table_cell(str(value))
 
 
 def format_roots(values: Sequence[complex], *, unit_circle: bool = False) -> str:
@@ -306,14 +318,14 @@ def margins_table(columns: Sequence[tuple[str, Mapping[str, Any]]],
     keys = [k for k in columns[0][1] if k != "all"] if keys is None else keys
     rows = [[f"`{key}`", *(format_value(margins.get(key), key, with_unit=with_unit)
                            for _, margins in columns)] for key in keys]
-    return _table(["quantity", *(_cell(title) for title, _ in columns)], rows)
+    return table_lines(["quantity", *(table_cell(title) for title, _ in columns)], rows)
 
 
 def _summary(result: Result) -> str:
     """The opening paragraph: verdict, check counts, source."""
     total = len(result.checks)
     failed = sum(1 for check in result.checks if not check.passed)
-    source = f"`{_code(result.source)}`" if result.source else "an unnamed source"
+    source = f"`{code_text(result.source)}`" if result.source else "an unnamed source"
     if total == 0:
         verdict = "No checks were declared."
     elif failed == 0:
@@ -321,14 +333,14 @@ def _summary(result: Result) -> str:
     else:
         verdict = f"❌ **Failed**: {failed} of {total} check{'s' if total != 1 else ''} failed"
         verdict += f", {total - failed} passed."
-    return f"Experiment **{_inline(result.name)}** from {source}. {verdict}"
+    return f"Experiment **{one_line(result.name)}** from {source}. {verdict}"
 
 
 def _overrides(result: Result) -> list[str]:
     """The ``--set`` overrides the run was made with, in the order given."""
     if not result.overrides:
         return []
-    given = ", ".join(f"`{_code(f'{path}={_override_text(value)}')}`"
+    given = ", ".join(f"`{code_text(f'{path}={_override_text(value)}')}`"
                       for path, value in result.overrides.items())
     return [f"Overrides (`--set`): {given}.", ""]
 
@@ -338,23 +350,15 @@ def _override_text(value: Any) -> str:
     return json.dumps(value, ensure_ascii=False) if not isinstance(value, str) else value
 
 
-def _section(title: str, body: list[str]) -> list[str]:
-    """A level-2 heading followed by its body and a blank line."""
-    return [f"## {title}", "", *(body or ["_None._"]), ""]
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    """A GitHub markdown table (cells must already be escaped)."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return lines
 
 
-def _pairs_table(header: Sequence[str], rows: Sequence[tuple[str, str]]) -> list[str]:
+def pairs_table(header: Sequence[str], rows: Sequence[tuple[str, str]]) -> list[str]:
     """A two-column table of (name, value) rows."""
     if not rows:
         return []
-    return _table(header, [(_cell(name), _cell(value)) for name, value in rows])
+    return table_lines(header, [(table_cell(name), table_cell(value)) for name, value in rows])
 
 
 def _metrics_table(metrics: Mapping[str, float | None]) -> list[str]:
@@ -365,12 +369,12 @@ def _metrics_table(metrics: Mapping[str, float | None]) -> list[str]:
         (
             f"`{key}`",
             format_value(value, key, with_unit=True),
-            _cell(_definition(key)),
+            table_cell(_definition(key)),
         )
         for key, value in metrics.items()
     ]
     return [
-        *_table(("Metric", "Value", "Definition"), rows),
+        *table_lines(("Metric", "Value", "Definition"), rows),
         "",
         "Step metrics follow MATLAB's `stepinfo` (settling threshold 2 %, rise-time limits "
         "10–90 %), measured on the step window: from the reference step to the next "
@@ -392,7 +396,7 @@ def _definition(key: str) -> str:
     return f"{signal} {channel}: {METRIC_DEFINITIONS.get(name, '')}"
 
 
-def _checks_table(checks: Sequence[CheckResult]) -> list[str]:
+def checks_table(checks: Sequence[CheckResult]) -> list[str]:
     """Pass mark, metric, measured value, limit (and note when any)."""
     if not checks:
         return []
@@ -404,15 +408,15 @@ def _checks_table(checks: Sequence[CheckResult]) -> list[str]:
             "✅" if check.passed else "❌",
             f"`{check.metric}`",
             format_value(check.value, check.metric, with_unit=True),
-            _limit_text(check),
+            limit_text(check),
         ]
         if with_notes:
-            row.append(_cell(check.note))
+            row.append(table_cell(check.note))
         rows.append(row)
-    return _table(header, rows)
+    return table_lines(header, rows)
 
 
-def _limit_text(check: CheckResult) -> str:
+def limit_text(check: CheckResult) -> str:
     """``≥ min``, ``≤ max``, both, or ``stable``/``true``."""
     parts = []
     if check.min is not None:
@@ -439,12 +443,12 @@ def _render_mapping(mapping: Mapping[str, Any], level: int) -> list[str]:
             body = matrix_table(value, key)
         elif key == "notes" and isinstance(value, list) and value and all(
                 isinstance(item, str) for item in value):
-            body = [f"- {_inline(item)}" for item in value]
+            body = [f"- {one_line(item)}" for item in value]
         else:
             scalar_rows.append((f"`{key}`", format_value(value, key, with_unit=True)))
             continue
-        subsections += [f"{heading} {_inline(key)}", "", *(body or ["_None._"]), ""]
-    lines = [*_table(("Quantity", "Value"), scalar_rows), ""] if scalar_rows else []
+        subsections += [f"{heading} {one_line(key)}", "", *(body or ["_None._"]), ""]
+    lines = [*table_lines(("Quantity", "Value"), scalar_rows), ""] if scalar_rows else []
     lines += subsections
     while lines and not lines[-1]:
         lines.pop()
@@ -477,7 +481,7 @@ def _records_table(records: Sequence[Mapping[str, Any]]) -> list[str]:
     for record in records:
         columns += [str(key) for key in record if str(key) not in columns]
     rows = [[format_value(record.get(column), column) for column in columns] for record in records]
-    return _table([_cell(column) for column in columns], rows)
+    return table_lines([table_cell(column) for column in columns], rows)
 
 
 def matrix_table(matrix: Sequence[Sequence[Any]], key: str = "") -> list[str]:
@@ -489,10 +493,10 @@ def matrix_table(matrix: Sequence[Sequence[Any]], key: str = "") -> list[str]:
         [str(index), *(format_value(item, key) for item in row), *([""] * (width - len(row)))]
         for index, row in enumerate(rows, start=1)
     ]
-    return _table(header, body)
+    return table_lines(header, body)
 
 
-def _figure_lines(figure_paths: Mapping[str, Sequence[str | PurePath]],
+def figure_lines(figure_paths: Mapping[str, Sequence[str | PurePath]],
                   captions: Mapping[str, str]) -> list[str]:
     """An embedded image per figure, its caption, other formats linked below it."""
     lines: list[str] = []
@@ -501,9 +505,9 @@ def _figure_lines(figure_paths: Mapping[str, Sequence[str | PurePath]],
         if not links:
             continue
         shown = next((link for link in links if link.endswith(".png")), links[0])
-        lines += [f"### {_inline(name)}", "", f"![{_inline(name)}]({shown})", ""]
+        lines += [f"### {one_line(name)}", "", f"![{one_line(name)}]({shown})", ""]
         if name in captions:
-            lines += [f"_{_inline(captions[name])}._", ""]
+            lines += [f"_{one_line(captions[name])}._", ""]
         others = [link for link in links if link != shown]
         if others:
             lines += [
@@ -519,13 +523,14 @@ def _reproducibility(result: Result) -> list[str]:
     """Versions, source, hash and the sibling artifacts."""
     lines: list[str] = []
     if result.versions:
-        rows = [(_cell(name), _cell(version)) for name, version in result.versions.items()]
-        lines += [*_table(("Package", "Version"), rows), ""]
+        rows = [(table_cell(name), table_cell(version))
+                for name, version in result.versions.items()]
+        lines += [*table_lines(("Package", "Version"), rows), ""]
     lines += [
-        f"- Source: `{_code(result.source)}`",
+        f"- Source: `{code_text(result.source)}`",
         *([f"- Overrides: {len(result.overrides)} (listed at the top)"] if result.overrides
           else []),
-        f"- Experiment SHA-256: `{_code(result.experiment_sha256)}` (of the validated "
+        f"- Experiment SHA-256: `{code_text(result.experiment_sha256)}` (of the validated "
         "experiment: overrides applied, defaults filled)",
         "- Resolved experiment: [experiment.resolved.yaml](experiment.resolved.yaml)",
         "- Data: [metrics.json](metrics.json), [timeseries.csv](timeseries.csv)",
@@ -607,16 +612,6 @@ def _root_part(value: float, decimals: int | None = None) -> str:
     return f"{value:.3g}"
 
 
-def _cell(text: str) -> str:
-    """Escape text for a markdown table cell."""
-    return _inline(text).replace("|", "\\|")
 
 
-def _inline(text: str) -> str:
-    """Text on one line (newlines become <br>)."""
-    return str(text).replace("\r\n", "\n").replace("\n", "<br>")
 
-
-def _code(text: str) -> str:
-    """Text safe inside single backticks."""
-    return str(text).replace("`", "'")

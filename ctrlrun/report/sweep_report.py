@@ -18,18 +18,20 @@ from matplotlib.figure import Figure
 
 from ctrlrun.report.index import KEY_METRICS, STATUSES
 from ctrlrun.report.markdown import (
-    _cell,
-    _checks_table,
-    _code,
-    _figure_lines,
-    _inline,
-    _limit_text,
-    _pairs_table,
-    _section,
-    _table,
+    checks_table,
+    figure_lines,
     format_number,
     format_value,
+    limit_text,
+    pairs_table,
     unit_of,
+)
+from ctrlrun.report.markdown_parts import (
+    code_text,
+    one_line,
+    section_lines,
+    table_cell,
+    table_lines,
 )
 from ctrlrun.report.sweep_figures import histogram_figure, parameter_figure, responses_figure
 from ctrlrun.report.writer import save_figure
@@ -125,23 +127,23 @@ def render_sweep_markdown(sweep: SweepResult,
     ranking = rank_variants(sweep.outcomes)
     worst = _worst(sweep.outcomes, ranking)
     lines = [f"# {sweep.name}", "", _verdict(sweep, worst), "", _summary(sweep), ""]
-    lines += _section("Checks", _checks_section(sweep))
-    lines += _section("Worst variant", _worst_section(sweep, worst))
-    lines += _section("Metrics", _statistics(sweep, keys, values))
-    lines += _section("Failures", _failures(sweep, ranking))
-    lines += _section("Responses", _figure_lines(figure_paths.get("responses", {}), {}) or [
+    lines += section_lines("Checks", _checks_section(sweep))
+    lines += section_lines("Worst variant", _worst_section(sweep, worst))
+    lines += section_lines("Metrics", _statistics(sweep, keys, values))
+    lines += section_lines("Failures", _failures(sweep, ranking))
+    lines += section_lines("Responses", figure_lines(figure_paths.get("responses", {}), {}) or [
         "_No variant recorded a response._"])
     histograms = figure_paths.get("histograms", {})
     skipped = [key for i, key in enumerate(keys) if not np.isfinite(values[:, i]).any()]
     note = ["Drawn for the checked metrics and the key metrics of the index; the others "
             "are in the statistics table above and in `variants.csv`.", ""]
     note += ([f"Not drawn (no finite value in any variant): "
-              f"{', '.join(f'`{_code(key)}`' for key in skipped)}.", ""] if skipped else [])
-    lines += _section("Distributions", [*note, *_figure_lines(histograms, {})])
+              f"{', '.join(f'`{code_text(key)}`' for key in skipped)}.", ""] if skipped else [])
+    lines += section_lines("Distributions", [*note, *figure_lines(histograms, {})])
     if sweep.paths:
-        lines += _section("Metrics against parameters",
-                          _figure_lines(figure_paths.get("parameters", {}), {}))
-    lines += _section("Reproducibility", _reproducibility(sweep))
+        lines += section_lines("Metrics against parameters",
+                          figure_lines(figure_paths.get("parameters", {}), {}))
+    lines += section_lines("Reproducibility", _reproducibility(sweep))
     while lines and not lines[-1]:
         lines.pop()
     return "\n".join(lines) + "\n"
@@ -224,9 +226,9 @@ def _verdict(sweep: SweepResult, worst: int | None) -> str:
     else:
         if len(metrics) == 1:
             check = next(c for o in outcomes for c in o.checks)
-            limit = _limit_text(check) if check.min is not None or check.max is not None else ""
+            limit = limit_text(check) if check.min is not None or check.max is not None else ""
             held = sum(c.passed for o in outcomes for c in o.checks)
-            subject = f"`{_code(check.metric)}`" + (f" {limit}" if limit else "") + ":"
+            subject = f"`{code_text(check.metric)}`" + (f" {limit}" if limit else "") + ":"
         else:
             held = sum(o.exit_code == 0 for o in outcomes)
             subject = f"All {len(metrics)} checks"
@@ -242,14 +244,14 @@ def _worst_reason(outcome: VariantOutcome) -> str:
     deciding check."""
     if outcome.exit_code not in _RAN:
         first_line = outcome.error.strip().splitlines()[0] if outcome.error.strip() else ""
-        return f", {STATUSES[outcome.exit_code]}" + (f": {_inline(first_line)}"
+        return f", {STATUSES[outcome.exit_code]}" + (f": {one_line(first_line)}"
                                                       if first_line else "")
     check = _deciding_check(outcome)
     if check is None:
         return f", {STATUSES[outcome.exit_code]}"
-    return (f" with `{_code(check.metric)}` = "
+    return (f" with `{code_text(check.metric)}` = "
             f"{format_value(check.value, check.metric, with_unit=True)} "
-            f"(limit {_limit_text(check)})")
+            f"(limit {limit_text(check)})")
 
 
 def _summary(sweep: SweepResult) -> str:
@@ -258,13 +260,13 @@ def _summary(sweep: SweepResult) -> str:
     how = {"product": "a grid (product of the values)", "zip": "a grid (values zipped)",
            "monte_carlo": "a Monte Carlo sample" + (f" (seed {sweep.seed})"
                                                     if sweep.seed is not None else "")}
-    over = ", ".join(f"`{_code(path)}`" for path in sweep.paths) or "no parameter"
+    over = ", ".join(f"`{code_text(path)}`" for path in sweep.paths) or "no parameter"
     counts = {code: sum(o.exit_code == code for o in sweep.outcomes) for code in STATUSES}
     statuses = ", ".join(f"{count} {STATUSES[code]}" for code, count in counts.items() if count)
-    source = f"`{_code(sweep.source)}`" if sweep.source else "an unnamed source"
-    return (f"Sweep **{_inline(sweep.name)}** from {source}: "
-            f"{how.get(sweep.mode, _inline(sweep.mode))} over {over}, {total} variants "
-            f"(executor: {_inline(sweep.executor)}); {statuses}.")
+    source = f"`{code_text(sweep.source)}`" if sweep.source else "an unnamed source"
+    return (f"Sweep **{one_line(sweep.name)}** from {source}: "
+            f"{how.get(sweep.mode, one_line(sweep.mode))} over {over}, {total} variants "
+            f"(executor: {one_line(sweep.executor)}); {statuses}.")
 
 
 def _checks_section(sweep: SweepResult) -> list[str]:
@@ -278,7 +280,7 @@ def _checks_section(sweep: SweepResult) -> list[str]:
             tallies.setdefault(check.metric, [0, 0])[0 if check.passed else 1] += 1
     if not tallies:
         return []
-    rows = [[f"`{_code(metric)}`", _limit_text(first[metric]), str(held), str(failed),
+    rows = [[f"`{code_text(metric)}`", limit_text(first[metric]), str(held), str(failed),
              str(total - held - failed), _percent(held, total)]
             for metric, (held, failed) in tallies.items()]
     if len(tallies) > 1:
@@ -287,7 +289,7 @@ def _checks_section(sweep: SweepResult) -> list[str]:
                      str(sum(o.exit_code == 1 for o in sweep.outcomes)),
                      str(sum(o.exit_code not in _RAN for o in sweep.outcomes)),
                      _percent(held, total)])
-    return [*_table(("Check", "Limit", "Held", "Failed", "Not run", "Held (share)"), rows), "",
+    return [*table_lines(("Check", "Limit", "Held", "Failed", "Not run", "Held (share)"), rows), "",
             "A variant that did not run (invalid, or its run failed) held no check."]
 
 
@@ -296,14 +298,14 @@ def _worst_section(sweep: SweepResult, worst: int | None) -> list[str]:
     if worst is None:
         return ["_No check was declared and every variant passed._"]
     outcome = sweep.outcomes[worst]
-    rows = [*((f"`{_code(path)}`", format_number(value))
+    rows = [*((f"`{code_text(path)}`", format_number(value))
               for path, value in zip(sweep.paths, sweep.values[worst], strict=True)),
             ("status", STATUSES[outcome.exit_code])]
     if outcome.error:
         rows.append(("error", outcome.error))
-    lines = [f"Variant {outcome.index}:", "", *_pairs_table(("Parameter", "Value"), rows), ""]
+    lines = [f"Variant {outcome.index}:", "", *pairs_table(("Parameter", "Value"), rows), ""]
     if outcome.checks:
-        lines += [*_checks_table(outcome.checks), ""]
+        lines += [*checks_table(outcome.checks), ""]
     return [*lines, WORST_RULE]
 
 
@@ -321,7 +323,7 @@ def _statistics(sweep: SweepResult, keys: Sequence[str], values: np.ndarray) -> 
         column_values = values[:, column]
         finite = column_values[np.isfinite(column_values)]
         unit = unit_of(key.rpartition(".")[2])
-        row = [f"`{_code(key)}`" + (f" ({unit})" if unit else ""), str(finite.size),
+        row = [f"`{code_text(key)}`" + (f" ({unit})" if unit else ""), str(finite.size),
                str(int(np.isinf(column_values).sum())), str(int(np.isnan(column_values).sum()))]
         stats = [np.min, np.median, np.max] if finite.size else []
         row += [format_number(float(f(finite))) for f in stats] or ["—"] * 3
@@ -330,7 +332,7 @@ def _statistics(sweep: SweepResult, keys: Sequence[str], values: np.ndarray) -> 
                     format_number(float(finite.std(ddof=1))) if finite.size > 1 else "—"]
         rows.append(row)
     std = " Std is the sample standard deviation (n − 1)." if sampled else ""
-    return [*_table(header, rows), "",
+    return [*table_lines(header, rows), "",
             f"Over the {int(ran.sum())} variants that ran. Statistics are of the finite values; "
             "∞ counts infinite ones (±, e.g. a gain margin without phase crossover), — the "
             f"undefined ones.{std}"]
@@ -342,18 +344,18 @@ def _failures(sweep: SweepResult, ranking: Sequence[int]) -> list[str]:
     if not failed:
         return []
     shown = failed[:MAX_FAILURE_ROWS]
-    header = ["Variant", *(f"`{_code(path)}`" for path in sweep.paths), "Status", "Error"]
+    header = ["Variant", *(f"`{code_text(path)}`" for path in sweep.paths), "Status", "Error"]
     rows = []
     for i in shown:
         outcome = sweep.outcomes[i]
         error = outcome.error or "; ".join(
             f"{check.metric} = {format_value(check.value, check.metric, with_unit=True)} "
-            f"(limit {_limit_text(check)})" for check in outcome.checks if not check.passed)
+            f"(limit {limit_text(check)})" for check in outcome.checks if not check.passed)
         rows.append([str(outcome.index), *(format_number(v) for v in sweep.values[i]),
-                     STATUSES[outcome.exit_code], _cell(error)])
+                     STATUSES[outcome.exit_code], table_cell(error)])
     lines = [f"{len(failed)} of {len(sweep.outcomes)} variants did not pass; "
              f"{'the' if len(shown) == len(failed) else f'the {len(shown)}'} worst first "
-             "(by the rule under Worst variant):", "", *_table(header, rows)]
+             "(by the rule under Worst variant):", "", *table_lines(header, rows)]
     if len(failed) > len(shown):
         lines += ["", f"… and {len(failed) - len(shown)} more: every variant is a row of "
                   "[variants.csv](variants.csv)."]
@@ -364,15 +366,15 @@ def _reproducibility(sweep: SweepResult) -> list[str]:
     """Versions, source, hash, and the variants' data file."""
     lines = []
     if sweep.versions:
-        lines += [*_pairs_table(("Package", "Version"), tuple(sweep.versions.items())), ""]
-    return [*lines, f"- Source: `{_code(sweep.source)}`",
-            f"- Experiment SHA-256: `{_code(sweep.experiment_sha256)}`",
+        lines += [*pairs_table(("Package", "Version"), tuple(sweep.versions.items())), ""]
+    return [*lines, f"- Source: `{code_text(sweep.source)}`",
+            f"- Experiment SHA-256: `{code_text(sweep.experiment_sha256)}`",
             "- Data: [variants.csv](variants.csv) (one row per variant)"]
 
 
 def _variant_name(sweep: SweepResult, position: int) -> str:
     """``variant 412 (`plant.params.m` = 1.19, …)``."""
-    values = ", ".join(f"`{_code(path)}` = {format_number(value)}"
+    values = ", ".join(f"`{code_text(path)}` = {format_number(value)}"
                        for path, value in zip(sweep.paths, sweep.values[position], strict=True))
     index = sweep.outcomes[position].index
     return f"variant {index} ({values})" if values else f"variant {index}"

@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,13 @@ from ctrlrun.checks import evaluate_checks
 from ctrlrun.controllers.pid import DEFAULT_FILTER_COEFFICIENT
 from ctrlrun.report.artifacts import to_jsonable
 from ctrlrun.report.markdown import METRIC_DEFINITIONS, format_number, format_value
+from ctrlrun.report.markdown_parts import (
+    code_text,
+    one_line,
+    section_lines,
+    table_cell,
+    table_lines,
+)
 from ctrlrun.report.worksheet_figures import WORKSHEET_FIGURES
 from ctrlrun.report.writer import save_figure, write_folder_atomic
 from ctrlrun.tuning.identification import IntegratingFit
@@ -204,19 +210,19 @@ def render_worksheet(
     Numbers have 4 significant digits; an undefined value shows as "—" and an
     unbounded gain or phase margin (no phase or gain crossover) as "∞".
     """
-    lines = [f"# Tuning worksheet: {_inline(result.name)}", "", f"Date: {_inline(date)}", "",
+    lines = [f"# Tuning worksheet: {one_line(result.name)}", "", f"Date: {one_line(date)}", "",
              _summary(result), ""]
-    lines += _section("System configuration", _configuration(result))
-    lines += _section("Identified model", _identified(result, figure_paths))
-    lines += _section("Ultimate point", _ultimate(result, figure_paths))
-    lines += _section("Comparison", _comparison(result))
-    lines += _section("Recommended gains", _recommended(result))
-    lines += _section("Optimal search", _optimal(result))
-    lines += _section("Rules used", _rules(result))
-    lines += _section("Figures", _figures(figure_paths, ("responses", "controls", "bode")))
+    lines += section_lines("System configuration", _configuration(result))
+    lines += section_lines("Identified model", _identified(result, figure_paths))
+    lines += section_lines("Ultimate point", _ultimate(result, figure_paths))
+    lines += section_lines("Comparison", _comparison(result))
+    lines += section_lines("Recommended gains", _recommended(result))
+    lines += section_lines("Optimal search", _optimal(result))
+    lines += section_lines("Rules used", _rules(result))
+    lines += section_lines("Figures", _figures(figure_paths, ("responses", "controls", "bode")))
     all_notes = [*result.notes, *notes]
     if all_notes:
-        lines += _section("Notes", [f"- {_inline(note)}" for note in all_notes])
+        lines += section_lines("Notes", [f"- {one_line(note)}" for note in all_notes])
     while lines and not lines[-1]:
         lines.pop()
     return "\n".join(lines) + "\n"
@@ -274,16 +280,16 @@ def _method_document(method: MethodResult) -> dict[str, Any]:
 def _summary(result: TuningResult) -> str:
     """The opening paragraph: how many methods, which is recommended."""
     tuned = sum(1 for m in result.methods if m.gains is not None)
-    text = (f"Experiment **{_inline(result.name)}**: {len(result.methods)} tuning "
+    text = (f"Experiment **{one_line(result.name)}**: {len(result.methods)} tuning "
             f"method{'s' if len(result.methods) != 1 else ''}, {tuned} with gains, each "
             "simulated on the experiment's own loop (limits, sample time, disturbances).")
     chosen = _method(result, result.recommended)
     if chosen is not None and chosen.gains is not None:
         g = chosen.gains
-        text += (f" Recommended: **{_inline(chosen.method)}** (Kp = {format_number(g.kp)}, "
+        text += (f" Recommended: **{one_line(chosen.method)}** (Kp = {format_number(g.kp)}, "
                  f"Ki = {format_number(g.ki)}, Kd = {format_number(g.kd)}).")
     else:
-        text += f" No method is recommended: {_inline(result.criterion)}."
+        text += f" No method is recommended: {one_line(result.criterion)}."
     return text
 
 
@@ -291,7 +297,7 @@ def _configuration(result: TuningResult) -> list[str]:
     """Plant, controller, signals and tuning settings."""
     experiment = result.experiment
     controller = experiment.controller
-    rows = [(f"plant {_cell(str(key))}", _code_cell(_plain(value)))
+    rows = [(f"plant {table_cell(str(key))}", _code_cell(_plain(value)))
             for key, value in experiment.plant.model_dump(exclude_none=True).items()]
     limits = controller.output_limits
     derivative = controller.derivative
@@ -299,10 +305,10 @@ def _configuration(result: TuningResult) -> list[str]:
         ("controller sample time", f"{format_number(experiment.sample_time)} s"),
         ("actuator limits (output_limits)",
          _code_cell(_plain(limits)) if limits is not None else "none"),
-        ("anti-windup", _cell(controller.anti_windup)),
-        ("derivative", _cell(_derivative_text(derivative))),
-        ("reference", _cell(_signals_text(experiment.reference))),
-        ("disturbances", _cell(_signals_text(experiment.disturbances))),
+        ("anti-windup", table_cell(controller.anti_windup)),
+        ("derivative", table_cell(_derivative_text(derivative))),
+        ("reference", table_cell(_signals_text(experiment.reference))),
+        ("disturbances", table_cell(_signals_text(experiment.disturbances))),
         ("simulation", f"{format_number(experiment.simulation.duration)} s, "
                        f"dt = {format_number(experiment.simulation.dt)} s"),
     ]
@@ -310,7 +316,7 @@ def _configuration(result: TuningResult) -> list[str]:
     if tuning is not None:
         rows.append(("tuning settings", _code_cell(_plain(
             tuning.model_dump(exclude_none=True)))))
-    return _table(("Setting", "Value"), rows)
+    return table_lines(("Setting", "Value"), rows)
 
 
 def _identified(result: TuningResult, figure_paths: Mapping[str, str]) -> list[str]:
@@ -319,23 +325,23 @@ def _identified(result: TuningResult, figure_paths: Mapping[str, str]) -> list[s
     if fit is None or result.step is None:
         return ["_No FOPDT model: the plant could not be identified (see Notes)._"]
     if isinstance(fit, IntegratingFit):
-        return [f"Integrating model k'·e^(−L·s)/s by the **{_inline(fit.method)}** fit: "
+        return [f"Integrating model k'·e^(−L·s)/s by the **{one_line(fit.method)}** fit: "
                 f"k' = {format_number(fit.k_prime)} 1/s, L = {format_number(fit.L)} s (fit "
                 f"error {format_number(100 * fit.fit_error)} % of the output range).", "",
                 *_figures(figure_paths, ("identification",))]
     lines = [
-        f"Model K·e^(−L·s)/(T·s + 1) by the **{_inline(fit.method)}** fit: "
+        f"Model K·e^(−L·s)/(T·s + 1) by the **{one_line(fit.method)}** fit: "
         f"K = {format_number(fit.K)}, L = {format_number(fit.L)} s, "
         f"T = {format_number(fit.T)} s (fit error {format_number(100 * fit.fit_error)} % "
         "of the step, RMS of model − data).",
         "",
     ]
     rows = [
-        (_cell(name) + (" (used)" if name == fit.method else ""), format_number(f.K),
+        (table_cell(name) + (" (used)" if name == fit.method else ""), format_number(f.K),
          format_number(f.L), format_number(f.T), format_number(100 * f.fit_error))
         for name, f in result.step.fits.items()
     ]
-    lines += _table(("Fit", "K", "L (s)", "T (s)", "Fit error (%)"), rows)
+    lines += table_lines(("Fit", "K", "L (s)", "T (s)", "Fit error (%)"), rows)
     lines += ["", *_figures(figure_paths, ("identification",))]
     return lines
 
@@ -352,10 +358,10 @@ def _ultimate(result: TuningResult, figure_paths: Mapping[str, str]) -> list[str
     for name in order:
         estimate = by_method[name]
         rows.append((
-            _cell(name), format_number(estimate.ku), format_number(estimate.tu),
+            table_cell(name), format_number(estimate.ku), format_number(estimate.tu),
             _relative_error(estimate.ku, exact.ku if exact else None, name == "sampled"),
             _relative_error(estimate.tu, exact.tu if exact else None, name == "sampled"),
-            _cell(estimate.note),
+            table_cell(estimate.note),
         ))
     lines = ["Ku is the proportional gain at which the loop oscillates steadily, Tu the "
              "period of that oscillation. `sampled` is exact for the loop as it runs (the "
@@ -363,7 +369,7 @@ def _ultimate(result: TuningResult, figure_paths: Mapping[str, str]) -> list[str
              "rules use it, and the errors are relative to it. `frequency` is the continuous "
              "model's point, the textbook value (sampling not modelled); `search` and "
              "`relay` are read from simulated tests of the digital loop.", ""]
-    lines += _table(("Method", "Ku", "Tu (s)", "Ku error (%)", "Tu error (%)", "Note"), rows)
+    lines += table_lines(("Method", "Ku", "Tu (s)", "Ku error (%)", "Tu error (%)", "Note"), rows)
     lines += ["", *_figures(figure_paths, ("relay",))]
     return lines
 
@@ -379,18 +385,18 @@ def _comparison(result: TuningResult) -> list[str]:
         f"the whole run. {METRIC_DEFINITIONS['sensitivity_peak']}. An infinite gain "
         "margin (∞) means the phase never reaches −180°.",
         "",
-        *_table(COMPARISON_COLUMNS, rows),
+        *table_lines(COMPARISON_COLUMNS, rows),
     ]
     noted = [m for m in result.methods if m.note]
     if noted:
         lines += ["", "Methods without a full or stable result:", ""]
-        lines += [f"- `{_code(m.method)}`: {_inline(m.note)}" for m in noted]
+        lines += [f"- `{code_text(m.method)}`: {one_line(m.note)}" for m in noted]
     return lines
 
 
 def _comparison_row(result: TuningResult, method: MethodResult) -> list[str]:
     """The cells of one method's comparison row."""
-    name = f"`{_code(method.method)}`"
+    name = f"`{code_text(method.method)}`"
     if method.method == result.recommended:
         name = f"**{name}** (recommended)"
     if method.margins.get("closed_loop_stable") is False:
@@ -410,17 +416,17 @@ def _comparison_row(result: TuningResult, method: MethodResult) -> list[str]:
         margin_cells = [format_value(method.margins.get(key), key) for key in _MARGIN_COLUMNS]
     else:
         margin_cells = [_UNDEFINED] * len(_MARGIN_COLUMNS)
-    return [name, _cell(method.controller_type), *gain_cells, *metric_cells, *margin_cells]
+    return [name, table_cell(method.controller_type), *gain_cells, *metric_cells, *margin_cells]
 
 
 def _recommended(result: TuningResult) -> list[str]:
     """Criterion, the chosen row and a YAML snippet to paste."""
-    lines = [f"Criterion: {_inline(result.criterion)}.", ""]
+    lines = [f"Criterion: {one_line(result.criterion)}.", ""]
     chosen = _method(result, result.recommended)
     if chosen is None or chosen.gains is None:
         return [*lines, "_No method met the criterion; no gains are recommended._"]
     gains = chosen.gains
-    lines += _table(COMPARISON_COLUMNS, [_comparison_row(result, chosen)])
+    lines += table_lines(COMPARISON_COLUMNS, [_comparison_row(result, chosen)])
     lines += [
         "",
         "To use these gains, replace the `tuning:` entry of the controller (keep its "
@@ -469,7 +475,7 @@ def _optimal(result: TuningResult) -> list[str]:
     if run is None:
         method = _method(result, "optimal")
         if method is not None and method.note:
-            return [f"_The search did not run: {_inline(method.note)}._"]
+            return [f"_The search did not run: {one_line(method.note)}._"]
         return ["_The `optimal` method was not run._"]
     if not run.stable or run.sensitivity_peak is None:
         ms = f"{_UNSTABLE} vs {format_number(run.max_sensitivity)} (the end point is unstable)"
@@ -478,22 +484,22 @@ def _optimal(result: TuningResult) -> list[str]:
         ms = (f"{format_number(run.sensitivity_peak)} vs {format_number(run.max_sensitivity)} "
               f"({within} the bound)")
     rows = [
-        ("Objective", _cell(run.objective.upper())),
+        ("Objective", table_cell(run.objective.upper())),
         ("Objective value", format_number(run.value)),
         ("Ms vs bound", ms),
-        ("Start method", f"`{_code(run.start_method)}`"),
+        ("Start method", f"`{code_text(run.start_method)}`"),
         ("Iterations", str(run.iterations)),
         ("Converged", "yes, at a stable point within the bound" if run.converged else "no"),
-        ("Solver message", _cell(run.message)),
+        ("Solver message", table_cell(run.message)),
     ]
-    return _table(("Quantity", "Value"), rows)
+    return table_lines(("Quantity", "Value"), rows)
 
 
 def _rules(result: TuningResult) -> list[str]:
     """Each method's formula and source."""
-    rows = [(f"`{_code(m.method)}`", _cell(m.gains.formula), _cell(m.gains.source))
+    rows = [(f"`{code_text(m.method)}`", table_cell(m.gains.formula), table_cell(m.gains.source))
             for m in result.methods if m.gains is not None]
-    return _table(("Method", "Formula", "Source"), rows) if rows else []
+    return table_lines(("Method", "Formula", "Source"), rows) if rows else []
 
 
 def _figures(figure_paths: Mapping[str, str], names: Sequence[str]) -> list[str]:
@@ -566,32 +572,15 @@ def _yaml_number(value: float) -> str:
     return text
 
 
-def _section(title: str, body: list[str]) -> list[str]:
-    """A level-2 heading followed by its body and a blank line."""
-    return [f"## {title}", "", *(body or ["_None._"]), ""]
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    """A GitHub markdown table (cells must already be escaped)."""
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    return lines + ["| " + " | ".join(row) + " |" for row in rows]
 
 
-def _cell(text: str) -> str:
-    """Text safe inside a table cell: one line, pipes escaped."""
-    return _inline(text).replace("|", "\\|")
 
 
 def _code_cell(text: str) -> str:
     """Text as inline code inside a table cell."""
-    return f"`{_cell(_code(text))}`"
+    return f"`{table_cell(code_text(text))}`"
 
 
-def _inline(text: str) -> str:
-    """Text on one line (newlines become <br>)."""
-    return re.sub(r"\r?\n", "<br>", str(text))
 
-
-def _code(text: str) -> str:
-    """Text safe inside single backticks."""
-    return str(text).replace("`", "'")
