@@ -201,7 +201,7 @@ def _run_sweep(file: Path, experiment: Any, target: Path, quiet: bool,
     from ctrlrun.sweep import run_sweep, sweep_exit_code, sweep_verdict
 
     executor = choose_executor(*where)
-    with _ProgressBar(f"sweep {experiment.name}", quiet) as progress:
+    with _ProgressBar(f"sweep {experiment.name}", quiet, plain_lines=True) as progress:
         sweep = run_sweep(experiment, target, executor=executor, resume=resume,
                           progress=progress)
     failures = [(values, o) for values, o in zip(sweep.values, sweep.outcomes, strict=True)
@@ -251,7 +251,7 @@ def batch(
         if clash:
             err.print(escape(clash), soft_wrap=True)
             return EXIT_INVALID
-        with _ProgressBar("batch", quiet) as progress:
+        with _ProgressBar("batch", quiet, plain_lines=True) as progress:
             rows = run_planned(entries, out_dir, executor, progress)
         for row in rows:
             if row.message:
@@ -270,14 +270,21 @@ def batch(
 
 
 class _ProgressBar:
-    """A rich progress bar fed by a progress callback ``(done, total[, label])``."""
+    """A rich progress bar fed by a progress callback ``(done, total[, label])``.
 
-    def __init__(self, label: str, quiet: bool) -> None:
-        self.label, self.quiet = label, quiet
+    With ``plain_lines`` (long work: a batch, a sweep) and stderr not a terminal (a log,
+    CI), a plain line at every tenth of the work instead, with the elapsed time and ETA.
+    """
+
+    def __init__(self, label: str, quiet: bool, plain_lines: bool = False) -> None:
+        self.label, self.quiet, self.plain_lines = label, quiet, plain_lines
 
     def __enter__(self) -> Callable[..., None] | None:
         if self.quiet:
             return None
+        if self.plain_lines and not err.is_terminal:
+            self.bar = None
+            return _plain_progress(self.label)
         from rich.progress import (
             BarColumn,
             Progress,
@@ -300,8 +307,28 @@ class _ProgressBar:
         return update
 
     def __exit__(self, *exc: object) -> None:
-        if not self.quiet:
+        if not self.quiet and self.bar is not None:
             self.bar.stop()
+
+
+def _plain_progress(label: str) -> Callable[..., None]:
+    """A progress callback printing ``label: 300/1000 variants, 12 s, ETA 28 s`` to
+    stderr when the work passes each tenth (and at its end)."""
+    import time
+
+    start, shown = time.monotonic(), [-1]
+
+    def update(done: int, total: int, text: str | None = None) -> None:
+        tenth = 10 * done // total if total else 10
+        if tenth == shown[0] or (done < total and tenth == 0):
+            return
+        shown[0] = tenth
+        elapsed = time.monotonic() - start
+        eta = f", ETA {elapsed / done * (total - done):.0f} s" if 0 < done < total else ""
+        err.print(escape(f"{label}: {text or f'{done}/{total}'}, {elapsed:.0f} s{eta}"),
+                  soft_wrap=True, highlight=False)
+
+    return update
 
 
 def _print_summary(result: Any, report: Path) -> None:

@@ -183,3 +183,20 @@ def test_batch_exit_code_run_failed_beats_failed_check_beats_passed(tmp_path):
     assert _batch(*files, "--out", str(tmp_path / "three"))[0] == 3
     assert _batch(*files[:2], "--out", str(tmp_path / "one"))[0] == 1
     assert _batch(files[0], "--out", str(tmp_path / "zero"))[0] == 0
+
+
+def test_batch_off_a_terminal_prints_plain_progress_lines(tmp_path):
+    # CliRunner's stderr is not a terminal: no rich bar, a plain line per tenth of the
+    # work with the elapsed time (and the ETA before the end); --quiet prints none.
+    folder = _folder(tmp_path)
+    files = [str(folder / f"{stem}.yaml") for stem in ("a_passing", "b_failing")]
+    result = runner.invoke(app, ["batch", *files, "--out", str(tmp_path / "out"),
+                                 "--workers", "1"])
+    lines = [line for line in result.stderr.splitlines() if line.startswith("batch: ")]
+    assert len(lines) == 2
+    assert lines[0].startswith("batch: 1/2 experiments (passing: passed), ")
+    assert lines[1].startswith("batch: 2/2 experiments (failing: failed check), ")
+    assert "ETA" in lines[0] and "ETA" not in lines[1]
+    quiet = runner.invoke(app, ["batch", *files, "--out", str(tmp_path / "quiet"),
+                                "--workers", "1", "--quiet"])
+    assert "batch: " not in quiet.stderr
