@@ -19,11 +19,10 @@ import numpy as np
 
 from ctrlrun.analysis.batch_margins import (
     _BISECTIONS,
-    _GOLDEN_STEPS,
-    _INVERSE_GOLDEN,
     LoopGroup,
     _horner,
     _Response,
+    golden_bracket,
     loop_groups,
 )
 from ctrlrun.analysis.disk_margins import DiskMargins, disk_gain_margin_db, disk_phase_margin_deg
@@ -134,13 +133,7 @@ def _golden(response: _Response, rows: np.ndarray, a: np.ndarray, b: np.ndarray
     def f(w: np.ndarray) -> np.ndarray:
         return _balanced(response, rows, w[:, None])[:, 0]
 
-    c, e = b - _INVERSE_GOLDEN * (b - a), a + _INVERSE_GOLDEN * (b - a)
-    fc, fe = f(c), f(e)
-    for _ in range(_GOLDEN_STEPS):
-        right = fe > fc
-        a, b = np.where(right, c, a), np.where(right, b, e)
-        c, e = b - _INVERSE_GOLDEN * (b - a), a + _INVERSE_GOLDEN * (b - a)
-        fc, fe = f(c), f(e)
+    a, b, _, _ = golden_bracket(f, a, b)
     middle = 0.5 * (a + b)
     return f(middle), middle
 

@@ -21,7 +21,7 @@ import numpy as np
 from ctrlrun.analysis.crossings import RESIDUAL_TOL, merge_near_duplicates
 from ctrlrun.analysis.frequency import Loop, _phase_margin_deg
 
-__all__ = ["REPORTED", "LoopGroup", "loop_groups", "reported_margins"]
+__all__ = ["REPORTED", "LoopGroup", "golden_bracket", "loop_groups", "reported_margins"]
 
 #: The margins a run reports in its metrics (``Margins`` field names).
 REPORTED = ("gain_margin", "gain_margin_db", "phase_margin_deg", "delay_margin_s",
@@ -231,13 +231,7 @@ def _sensitivity_peak(response: _Response, values: np.ndarray, grid: np.ndarray
         n, d = response.at(rows, w[:, None])
         return (np.abs(d) / np.abs(d + n))[:, 0]
 
-    c, e = b - _INVERSE_GOLDEN * (b - a), a + _INVERSE_GOLDEN * (b - a)
-    fc, fe = s(c), s(e)
-    for _ in range(_GOLDEN_STEPS):
-        right = fe > fc
-        a, b = np.where(right, c, a), np.where(right, b, e)
-        c, e = b - _INVERSE_GOLDEN * (b - a), a + _INVERSE_GOLDEN * (b - a)
-        fc, fe = s(c), s(e)
+    a, b, fc, fe = golden_bracket(s, a, b)
     refined = np.maximum(np.maximum(fc, fe), s(0.5 * (a + b)))
     np.maximum.at(best, rows, refined)
     return best, finite
@@ -268,3 +262,17 @@ def _choose(gains: list[_Crossing], candidates: list[_Crossing], peak: float
     return {"gain_margin": gm, "gain_margin_db": gm_db, "phase_margin_deg": pm,
             "delay_margin_s": delay, "sensitivity_peak": peak,
             "gain_crossover_rad_s": gain_crossover, "phase_crossover_rad_s": phase_crossover}
+
+
+def golden_bracket(f: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Golden sections towards the maximum of ``f`` on each [a, b] at once: the final
+    bracket and f at its two inner points (``_GOLDEN_STEPS`` steps)."""
+    c, e = b - _INVERSE_GOLDEN * (b - a), a + _INVERSE_GOLDEN * (b - a)
+    fc, fe = f(c), f(e)
+    for _ in range(_GOLDEN_STEPS):
+        right = fe > fc
+        a, b = np.where(right, c, a), np.where(right, b, e)
+        c, e = b - _INVERSE_GOLDEN * (b - a), a + _INVERSE_GOLDEN * (b - a)
+        fc, fe = f(c), f(e)
+    return a, b, fc, fe

@@ -477,6 +477,7 @@ def _check_divergence(trajectory: Trajectory, limit: float, recorded: np.ndarray
     """
     if np.all(np.abs(recorded) <= limit) and np.all(np.abs(trajectory.u) <= limit):
         return
+    _check_undefined_law(trajectory, limit)
     for name, rows in (("y", trajectory.y), ("u", trajectory.u), ("x", trajectory.x)):
         if np.all(np.abs(rows) <= limit):  # finite and within the limit: nothing to locate
             continue
@@ -494,3 +495,24 @@ def _check_divergence(trajectory: Trajectory, limit: float, recorded: np.ndarray
                 stage="simulate",
                 t=t,
             )
+
+
+def _check_undefined_law(trajectory: Trajectory, limit: float) -> None:
+    """Raise when u became non-finite while the plant was still finite and in range: the
+    controller's law is undefined there (a division by zero, a function off its domain),
+    which no instability explains."""
+    u_bad = ~np.isfinite(trajectory.u).all(axis=0)
+    if not u_bad.any():
+        return
+    column = int(np.argmax(u_bad))
+    plant = np.vstack([trajectory.y, trajectory.x])[:, : column + 1]
+    if not (np.isfinite(plant).all() and np.all(np.abs(plant) <= limit)):
+        return
+    row = int(np.argmax(~np.isfinite(trajectory.u[:, column])))
+    label = "u" if trajectory.u.shape[0] == 1 else f"u{row + 1}"
+    t = float(trajectory.t[column])
+    raise SimulationDivergedError(
+        f"simulation stopped at t = {t:.6g} s: the controller's output {label} became "
+        f"non-finite (value {trajectory.u[row, column]:.4g}) while the plant was finite: the "
+        f"control law is undefined there (a division by zero or a function outside its "
+        f"domain, e.g. b(x) = 0 in a sliding-mode model)", stage="simulate", t=t)

@@ -102,3 +102,30 @@ def test_sliding_mode_spec_errors_name_the_field(plant, f, field, says):
         loads(_SMC % (plant, f))
     assert error.value.first.field == field
     assert says in str(error.value)
+
+
+def test_sliding_mode_with_b_zero_at_the_start_says_the_law_is_undefined():
+    # b(x) = x is 0 at x0 = 0, so u = (...)/b(x) is not defined at t = 0 (closed form):
+    # the run stops there with that cause, not as an instability.
+    from ctrlrun.errors import SimulationDivergedError
+    from ctrlrun.pipeline import run
+    from ctrlrun.spec import loads
+
+    text = """
+version: 1
+name: smc-b-zero
+plant:
+  kind: nonlinear
+  states: {x: 0, x_dot: 0}
+  inputs: [u]
+  equations: {x: x_dot, x_dot: "-x^3 + x*u"}
+  outputs: {y: x}
+controller: {kind: sliding_mode, lambda: 5, eta: 2, model: {f: "-x^3", b: "x"}, sample_time: 0.01}
+reference: [{kind: step, amplitude: 2}]
+simulation: {duration: 1, dt: 0.01}
+"""
+    with pytest.raises(SimulationDivergedError) as error:
+        run(loads(text))
+    assert error.value.t == 0.0
+    assert "the controller's output u became non-finite" in str(error.value)
+    assert "control law is undefined" in str(error.value)
