@@ -90,6 +90,7 @@ def test_sweep_run_records_failed_check_and_invalid_variant_and_goes_on(tmp_path
         assert float(row["steady_state_value"]) == pytest.approx(kp / (1 + kp), abs=1e-4)
     assert rows[2]["controller.kp"] == "1e+200"
     assert "controller.kp: expected a magnitude <= 1e+100" in rows[2]["error"]
+    assert rows[2]["error"].endswith("(value from the sweep)")
     header = next(csv.reader((tmp_path / "out" / "variants.csv").open()))
     assert header[:3] == ["variant", "controller.kp", "rise_time"]
     assert header[-3:] == ["check.steady_state_value", "status", "error"]

@@ -107,8 +107,10 @@ def load(path: str | Path, overrides: Sequence[str] = ()) -> Experiment:
     return loads(text, name=name, overrides=overrides)
 
 
-def loads(text: str, *, name: str = "<string>", overrides: Sequence[str] = ()) -> Experiment:
-    """Validate experiment YAML ``text``; ``name`` is used in error messages."""
+def loads(text: str, *, name: str = "<string>", overrides: Sequence[str] = (),
+          overrides_from: str = "--set") -> Experiment:
+    """Validate experiment YAML ``text``; ``name`` is used in error messages, and an error
+    in an overridden value says it came ``from`` ``overrides_from``."""
     try:
         node = compose(text)
         data = construct(node) if node is not None else None
@@ -127,7 +129,8 @@ def loads(text: str, *, name: str = "<string>", overrides: Sequence[str] = ()) -
     try:
         experiment = Experiment.model_validate(data)
     except ValidationError as err:
-        raise SpecError(list(_issues(err, node, name, [p for p, _ in overridden]))) from err
+        raise SpecError(list(_issues(err, node, name, [p for p, _ in overridden],
+                                     overrides_from))) from err
     source_text = text if not overrides else dump_yaml(data)
     experiment._source = Source(name, source_text, experiment_sha256(experiment),
                                 tuple(overridden))
@@ -190,7 +193,8 @@ def _dotted(path: Iterable[str | int]) -> str:
 
 
 def _issues(
-    err: ValidationError, node: yaml.Node | None, file: str, overridden: list[str]
+    err: ValidationError, node: yaml.Node | None, file: str, overridden: list[str],
+    overrides_from: str = "--set",
 ) -> Iterable[Issue]:
     seen = set()
     for error in err.errors(include_url=False):
@@ -207,7 +211,7 @@ def _issues(
         where = locate(node, loc, ctx.get("offset"))
         message = error_message(error)
         if any(where.field == o or where.field.startswith(o + ".") for o in overridden):
-            message += " (value from --set)"
+            message += f" (value from {overrides_from})"
         issue = Issue(file, where.line, where.column, where.field, message)
         if issue not in seen:
             seen.add(issue)

@@ -222,7 +222,8 @@ def variant_experiment(base: Experiment, assignments: Sequence[tuple[str, Any]])
     if not isinstance(source, Source):
         raise TypeError("a sweep needs an experiment loaded from text (ctrlrun.spec.load)")
     overrides = [_SWEEP_NULL, *(f"{path}={_yaml_number(value)}" for path, value in assignments)]
-    return loads(source.text, name=source.path, overrides=overrides)
+    return loads(source.text, name=source.path, overrides=overrides,
+                 overrides_from="the sweep")
 
 
 def _yaml_number(value: float | int) -> str:
