@@ -39,7 +39,7 @@ from ctrlrun.sim.engine import Trajectory
 from ctrlrun.spec import Experiment
 from ctrlrun.spec.experiment import MPC_METRICS, STABILITY_CHECKS
 
-__all__ = ["batched_outcomes"]
+__all__ = ["batched_outcomes", "batches"]
 
 # Checks whose analysis the fast path leaves to pipeline.run (Routh, structure, Lyapunov).
 _PER_VARIANT_CHECKS = frozenset((*STABILITY_CHECKS, *MPC_METRICS)) - {"closed_loop_stable"}
@@ -91,6 +91,12 @@ def batched_outcomes(experiments: Sequence[Experiment], *,
     stabilities, margin_values = _loop_analyses(pipelines)
     return [_outcome(*variant) for variant in zip(indices, pipelines, runs, stabilities,
                                                   margin_values, strict=True)]
+
+
+def batches(experiment: Experiment) -> bool:
+    """True when ``experiment`` alone would take the fast path (its sweep's variants
+    likely do too: they share its structure unless a value changes it)."""
+    return _batchable(experiment) is not None
 
 
 def _batchable(experiment: Experiment) -> Pipeline | None:

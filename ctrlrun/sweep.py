@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ctrlrun.errors import OutputError, RunError, SpecError
+from ctrlrun.batched import batched_outcomes, batches
 from ctrlrun.executors import SERIAL, Executor, run_tasks
 from ctrlrun.report.files import MANIFEST_NAME, check_output_folder, write_folder_atomic
 from ctrlrun.report.index import STATUSES
@@ -48,6 +49,9 @@ __all__ = ["SWEEP_JSON", "Variant", "build_sweep_folder", "plan_variants", "run_
 SWEEP_JSON = "sweep.json"
 #: Most variants per chunk: a chunk is one task (process overhead) and one resume unit.
 MAX_CHUNK = 32
+#: Most variants per chunk on the batched fast path, whose cost is per chunk more than per
+#: variant (about 100 MB of rollout for 128 variants of 12 000 samples).
+BATCHED_CHUNK = 128
 _OUTCOMES = "outcomes.json"
 _RESPONSES = "responses.npz"
 _CHUNK_PREFIX = "chunk-"
@@ -154,8 +158,6 @@ def run_chunk(experiments: Sequence[Experiment],
     Either way each outcome is what ``run_variant`` records (the fast path equals
     ``ctrlrun run`` of the variant to 1e-12: ``ctrlrun.batched``).
     """
-    from ctrlrun.batched import batched_outcomes
-
     labels = list(range(len(experiments)) if indices is None else indices)
     batched = batched_outcomes(experiments, indices=labels)
     if batched is not None:
@@ -198,7 +200,8 @@ def run_sweep(experiment: Experiment, target: Path, *, executor: Executor = SERI
     done = total - len(todo)
     if progress is not None:
         progress(done, total, f"{done}/{total} variants")
-    size = max(1, min(MAX_CHUNK, math.ceil(len(todo) / (4 * executor.parallelism))))
+    most = BATCHED_CHUNK if todo and batches(todo[0].experiment) else MAX_CHUNK
+    size = max(1, min(most, math.ceil(len(todo) / (4 * executor.parallelism))))
     chunks = [todo[start:start + size] for start in range(0, len(todo), size)]
 
     def finished(number: int, results: list[VariantOutcome]) -> None:
@@ -210,9 +213,7 @@ def run_sweep(experiment: Experiment, target: Path, *, executor: Executor = SERI
         if progress is not None:
             progress(done, total, f"{done}/{total} variants")
 
-    # A variant travels as its file's text (the models of some kinds do not pickle).
-    tasks = [tuple((v.index, v.experiment._source.path, v.experiment._source.text)
-                   for v in chunk) for chunk in chunks]
+    tasks = [tuple(_Shipped(v.index, v.experiment) for v in chunk) for chunk in chunks]
     run_tasks(_chunk_task, tasks, executor, finished, chunk_size=1)
     sweep = _sweep_result(experiment, variants, [o for o in outcomes if o is not None],
                           executor.label)
@@ -283,12 +284,29 @@ def sweep_verdict(sweep: SweepResult) -> str:
     return text + (f" ({'; '.join(checks)})" if checks else "")
 
 
-def _chunk_task(task: Sequence[tuple[int, str, str]]) -> list[VariantOutcome]:
-    """Run one chunk given as (index, file name, variant text) triples."""
-    from ctrlrun.spec import loads
+@dataclass(frozen=True)
+class _Shipped:
+    """Variant ``index`` of a chunk task: its experiment here; in a worker process the
+    experiment validated again from its source's data (the models of some kinds do not
+    pickle, their data does)."""
 
-    return run_chunk([loads(text, name=name) for _, name, text in task],
-                     [index for index, _, _ in task])
+    index: int
+    experiment: Experiment
+
+    def __reduce__(self) -> tuple[Callable[..., _Shipped], tuple[int, Any]]:
+        return _arrived, (self.index, self.experiment._source)
+
+
+def _arrived(index: int, source: Any) -> _Shipped:
+    """A shipped variant rebuilt in the worker from its Source."""
+    experiment = Experiment.model_validate(source.data)
+    experiment._source = source
+    return _Shipped(index, experiment)
+
+
+def _chunk_task(task: Sequence[_Shipped]) -> list[VariantOutcome]:
+    """Run one chunk of variants."""
+    return run_chunk([shipped.experiment for shipped in task], [shipped.index for shipped in task])
 
 
 def _grid(values: list[Any] | Linspace) -> list[Any]:

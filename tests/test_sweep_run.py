@@ -38,7 +38,7 @@ P_SWEEP = textwrap.dedent("""\
         controller.kp: [1, 5, 1e200]
     """)
 # The seed PID on a mass-spring-damper with a load step and measurement noise, m, b and k
-# drawn ±20 % (a disturbance's model is made at run time: variants must travel as text).
+# drawn ±20 % (a disturbance's model is made at run time: variants travel as their data).
 MONTE_CARLO = textwrap.dedent("""\
     version: 1
     name: msd-mc
@@ -203,3 +203,17 @@ def test_sweep_batch_row_takes_the_worst_variant_and_links_the_folder(tmp_path):
     assert again.exit_code == 2, again.output
     assert len(kept) == 2
     assert {c.name: c.stat().st_mtime_ns for c in work.glob("chunk-*")} == kept
+
+
+def test_sweep_variant_travels_to_a_worker_as_its_data(tmp_path):
+    """A shipped variant (a disturbance's model does not pickle) arrives in another
+    process validated again from its source's data: the same experiment, the same hash."""
+    import pickle
+
+    from ctrlrun.sweep import _Shipped
+
+    variant = plan_variants(load(_write(tmp_path, MONTE_CARLO.replace("SAMPLES", "2"))))[1]
+    arrived = pickle.loads(pickle.dumps(_Shipped(variant.index, variant.experiment)))
+    assert arrived.index == 1
+    assert arrived.experiment.model_dump() == variant.experiment.model_dump()
+    assert arrived.experiment._source.sha256 == variant.sha256

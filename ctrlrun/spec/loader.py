@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 import difflib
+import functools
 import hashlib
 import json
 import re
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -29,15 +31,22 @@ _VALUE_ERROR = "Value error, "
 class Source:
     """Where an experiment came from.
 
-    ``path`` is the file name, ``text`` its YAML (after ``--set``), ``sha256`` the
-    ``experiment_sha256`` of the experiment as loaded, and ``overrides`` the ``--set``
-    (dotted path, value) pairs in the order given.
+    ``path`` is the file name, ``sha256`` the ``experiment_sha256`` of the experiment as
+    loaded, ``overrides`` the ``--set`` (dotted path, value) pairs in the order given,
+    ``data`` the YAML data validated (overrides applied) and ``text`` its YAML: the file's
+    own text, or with overrides that data dumped (on first use: a sweep makes thousands).
     """
 
     path: str
-    text: str
     sha256: str
     overrides: tuple[tuple[str, Any], ...] = ()
+    data: Any = field(default=None, repr=False, compare=False)
+    file_text: str | None = field(default=None, repr=False)
+
+    @functools.cached_property
+    def text(self) -> str:
+        """The experiment's YAML after ``--set``."""
+        return self.file_text if self.file_text is not None else dump_yaml(self.data)
 
 
 def experiment_sha256(experiment: Experiment) -> str:
@@ -112,10 +121,10 @@ def loads(text: str, *, name: str = "<string>", overrides: Sequence[str] = (),
     """Validate experiment YAML ``text``; ``name`` is used in error messages, and an error
     in an overridden value says it came ``from`` ``overrides_from``."""
     try:
-        node = compose(text)
-        data = construct(node) if node is not None else None
+        node, data = _composed(text)
     except YamlSyntaxError as err:
         raise SpecError([Issue(name, err.line, err.column, err.field, str(err))]) from err
+    data = copy.deepcopy(data)
     if data is None:
         raise SpecError(
             [Issue(name, 1, 1, "(document)", "expected a mapping (version, name, plant, "
@@ -131,10 +140,17 @@ def loads(text: str, *, name: str = "<string>", overrides: Sequence[str] = (),
     except ValidationError as err:
         raise SpecError(list(_issues(err, node, name, [p for p, _ in overridden],
                                      overrides_from))) from err
-    source_text = text if not overrides else dump_yaml(data)
-    experiment._source = Source(name, source_text, experiment_sha256(experiment),
-                                tuple(overridden))
+    experiment._source = Source(name, experiment_sha256(experiment), tuple(overridden), data,
+                                None if overrides else text)
     return experiment
+
+
+@functools.lru_cache(maxsize=8)
+def _composed(text: str) -> tuple[yaml.Node | None, Any]:
+    """The node tree and data of ``text``, remembered: a sweep loads one file per variant
+    (the data is copied before overrides change it; the nodes are only read)."""
+    node = compose(text)
+    return node, construct(node) if node is not None else None
 
 
 def dump_yaml(data: Any) -> str:
@@ -142,6 +158,9 @@ def dump_yaml(data: Any) -> str:
     return yaml.safe_dump(data, sort_keys=False, allow_unicode=True, default_flow_style=None)
 
 
+# A plain decimal number as the loader's resolvers read it (int first, as YAML 1.2's core).
+_NUMBER = re.compile(r"^(?:(?P<int>[-+]?[0-9]+)|[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)"
+                     r"(?:[eE][-+]?[0-9]+)?)$")
 _OVERRIDE = re.compile(r"^(?P<path>[A-Za-z_][\w.\[\]]*)=(?P<value>.*)$", re.DOTALL)
 
 
@@ -155,6 +174,9 @@ def parse_override(text: str, file: str = "<override>") -> tuple[list[str | int]
     path: list[str | int] = []
     for part in re.split(r"\.|\[", match["path"].replace("]", "")):
         path.append(int(part) if part.isdigit() else part)
+    number = _NUMBER.match(match["value"])
+    if number is not None:  # the YAML 1.2 core schema's decimal int or float, read as it would
+        return path, (int if number["int"] else float)(match["value"])
     try:
         node = compose(match["value"] or "null")
         value = construct(node) if node is not None else None

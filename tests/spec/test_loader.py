@@ -158,3 +158,29 @@ def test_loader_override_index_beyond_the_list_is_explained():
         loads(BASE, name="x.yaml", overrides=["checks[3].max=1"])
     assert str(info.value) == ("x.yaml:1:1: --set checks[3].max: expected an index below 1 "
                                "(checks has 1 item(s) in the file), got 3")
+
+
+@pytest.mark.parametrize("value", ["1", "012", "-3", "+7", "1e-3", ".5", "1.", "+2.5E+3",
+                                   "0x1f", ".inf", "inf", "1_000", "[1, 2]", "0.30000000000000004"])
+def test_loader_override_value_reads_as_its_yaml(value):
+    """An override's value (numbers read without composing YAML) equals what the loader's
+    own YAML 1.2 composition of the same text gives — type and value."""
+    from ctrlrun.spec.loader import parse_override
+    from ctrlrun.spec.yaml_source import compose, construct
+
+    _, got = parse_override(f"controller.kp={value}")
+    expected = construct(compose(value))
+    assert type(got) is type(expected) and got == expected
+
+
+def test_loader_overridden_source_text_is_the_data_dumped_and_reloads_equal():
+    """With overrides, the source's text (dumped on first use) loads back to the same
+    experiment, hash included; without, it is the file's own text."""
+    text = (Path(__file__).parents[2] / "experiments" / "pid_mass_spring_damper.yaml").read_text()
+    plain = loads(text, name="pid_mass_spring_damper.yaml")
+    assert plain._source.text == text
+    varied = loads(text, name="pid_mass_spring_damper.yaml", overrides=["controller.kp=3.25"])
+    again = loads(varied._source.text, name="again.yaml")
+    assert again.model_dump() == varied.model_dump()
+    assert again._source.sha256 == varied._source.sha256
+    assert again.controller.kp == 3.25 and plain.controller.kp != 3.25
