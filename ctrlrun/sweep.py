@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from ctrlrun.errors import OutputError, RunError, SpecError
 from ctrlrun.batched import batched_outcomes, batches
+from ctrlrun.errors import OutputError, RunError, SpecError
 from ctrlrun.executors import SERIAL, Executor, run_tasks
 from ctrlrun.report.files import MANIFEST_NAME, check_output_folder, write_folder_atomic
 from ctrlrun.report.index import STATUSES
