@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from pydantic import BaseModel
@@ -17,7 +17,7 @@ from pydantic_core import to_json
 from ctrlrun.controllers import Controller, OpenLoopController, build_controller
 from ctrlrun.errors import CtrlrunError
 from ctrlrun.plants import LinearPlant, NonlinearModel, build_nonlinear_model, build_plant
-from ctrlrun.plants.discretize import DiscretePlant, discretize
+from ctrlrun.plants.discretize import DiscretePlant, discretize, discretize_many
 from ctrlrun.plants.nonlinear import (
     CompiledModel,
     SampledNonlinearPlant,
@@ -145,17 +145,52 @@ def compile_experiments(experiments: Sequence[Experiment]) -> list[Pipeline | Ct
     (arrays bitwise); shared signal arrays are made read-only.
     """
     shared = _Shared()
-    pipelines: list[Pipeline | CtrlrunError] = []
+    parts: list[_Parts | CtrlrunError] = []
     for experiment in experiments:
         try:
             model, plant = shared.plants(experiment)
             signals = shared.signals(experiment, plant)
             controller = shared.controller(experiment, plant, model, signals)
-            sampled = discretize(plant, experiment.simulation.dt) if model is None else None
-            pipelines.append(_pipeline(experiment, model, plant, controller, signals, sampled))
+            parts.append(_Parts(experiment, model, plant, controller, signals))
+        except CtrlrunError as error:
+            parts.append(error)
+    sampled = _sampled([part for part in parts if isinstance(part, _Parts)])
+    pipelines: list[Pipeline | CtrlrunError] = []
+    for part in parts:
+        if isinstance(part, CtrlrunError):
+            pipelines.append(part)
+            continue
+        try:
+            zoh = None
+            if part.model is None:
+                h = part.experiment.simulation.dt
+                # None where discretize raises: it raises that variant's own error.
+                zoh = sampled[id(part.plant), h] or discretize(part.plant, h)
+            pipelines.append(_pipeline(*part, zoh))
         except CtrlrunError as error:
             pipelines.append(error)
     return pipelines
+
+
+class _Parts(NamedTuple):
+    """What a variant is built from before its plant is sampled (_pipeline's arguments)."""
+
+    experiment: Experiment
+    model: NonlinearModel | None
+    plant: LinearPlant
+    controller: Controller
+    signals: SampledSignals
+
+
+def _sampled(parts: Sequence[_Parts]) -> dict[tuple[int, float], DiscretePlant | None]:
+    """The ZOH of each distinct linear plant object at its simulation step (s), batched
+    (discretize_many: None where discretize raises)."""
+    plants: dict[tuple[int, float], LinearPlant] = {}
+    for part in parts:
+        if part.model is None:
+            plants.setdefault((id(part.plant), part.experiment.simulation.dt), part.plant)
+    sampled = discretize_many(list(plants.values()), [h for _, h in plants])
+    return dict(zip(plants, sampled, strict=True))
 
 
 @dataclass

@@ -111,7 +111,20 @@ def test_compile_experiments_gain_sweep_builds_each_controller_on_one_plant():
     assert_as_compiled(got, experiments)
     assert [p.controller.kp for p in got] == [1.0, 4.0, 9.0, 4.0]
     assert got[1].controller is got[3].controller
-    assert len({id(p.plant) for p in got}) == 1
+    assert len({id(p.plant) for p in got}) == len({id(p.sampled_plant) for p in got}) == 1
+
+
+def test_compile_experiments_one_plant_at_two_steps_is_sampled_at_each():
+    """The plant is built once; its ZOH is per simulation step (e^(A·h) of each h)."""
+    experiments = [make_experiment(
+        plant={"kind": "library", "model": "mass_spring_damper",
+               "params": {"m": 1.0, "b": 0.5, "k": 2.0}},
+        controller={"kind": "pid", "kp": 2.0, "sample_time": 0.002},
+        simulation={"duration": 0.1, "dt": dt}) for dt in (0.001, 0.002)]
+    got = compile_experiments(experiments)
+    assert_as_compiled(got, experiments)
+    assert got[0].plant is got[1].plant
+    assert [p.sampled_plant.h for p in got] == [0.001, 0.002]
 
 
 def test_compile_experiments_keeps_the_sign_of_a_zero_gain_apart():
