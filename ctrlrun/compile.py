@@ -247,7 +247,7 @@ class _Shared:
     def controller(self, experiment: Experiment, plant: LinearPlant,
                    model: NonlinearModel | None, signals: SampledSignals) -> Controller:
         """_controller of ``experiment``; of a plant-free family, once per distinct input."""
-        if not isinstance(experiment.controller, _PLANT_FREE_CONTROLLERS):
+        if type(experiment.controller) not in _PLANT_FREE_CONTROLLERS:  # not a subclass
             return _controller(experiment, plant, model, signals)
         key = (self.key(experiment.controller), experiment.sample_time, plant.n_inputs,
                plant.n_outputs)
