@@ -7,7 +7,7 @@ analysis of an experiment, the benchmarks.
 from __future__ import annotations
 
 from collections.abc import Hashable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -24,9 +24,15 @@ from ctrlrun.plants.nonlinear import (
     compile_model,
 )
 from ctrlrun.sim.engine import Progress, Trajectory, simulate
-from ctrlrun.sim.signals import SampledSignals, reference_preview, sample_signals
+from ctrlrun.sim.signals import (
+    SampledSignals,
+    reference_preview,
+    sample_noise,
+    sample_signals,
+)
 from ctrlrun.spec import Experiment
 from ctrlrun.spec.controllers import OpenLoop, Pid
+from ctrlrun.spec.signals import GaussianNoise
 from ctrlrun.spec.sliding_mode import SlidingMode
 
 __all__ = ["Pipeline", "compile_experiment", "compile_experiments", "simulate_pipeline"]
@@ -66,7 +72,7 @@ class Pipeline:
 def compile_experiment(experiment: Experiment) -> Pipeline:
     """Build plant, controller and signals of a validated experiment."""
     model, plant = _plants(experiment)
-    signals = _signals(experiment, plant)
+    signals = _signals(experiment, plant, experiment.noise)
     controller = _controller(experiment, plant, model, signals)
     sampled = discretize(plant, experiment.simulation.dt) if model is None else None
     return _pipeline(experiment, model, plant, controller, signals, sampled)
@@ -84,14 +90,15 @@ def _plants(experiment: Experiment) -> tuple[NonlinearModel | None, LinearPlant]
     return model, plant
 
 
-def _signals(experiment: Experiment, plant: LinearPlant) -> SampledSignals:
-    """Reference, disturbances and noise on the simulation grid of ``experiment``."""
+def _signals(experiment: Experiment, plant: LinearPlant,
+             noise: Sequence[GaussianNoise]) -> SampledSignals:
+    """Reference, disturbances and ``noise`` on the simulation grid of ``experiment``."""
     sim = experiment.simulation
     n_steps = round(sim.duration / sim.dt)
     t = np.arange(n_steps + 1) * sim.dt
     open_loop = isinstance(experiment.controller, OpenLoop)
     return sample_signals(
-        experiment.reference, experiment.disturbances, experiment.noise, t,
+        experiment.reference, experiment.disturbances, noise, t,
         experiment.sample_time, n_inputs=plant.n_inputs, n_outputs=plant.n_outputs,
         reference_channels=plant.n_inputs if open_loop else plant.n_outputs,
     )
@@ -230,18 +237,25 @@ class _Shared:
         return model, plant
 
     def signals(self, experiment: Experiment, plant: LinearPlant) -> SampledSignals:
-        """_signals of ``experiment``, once per distinct input (the times are positive)."""
+        """_signals of ``experiment``, once per distinct input (the times are positive);
+        the noise apart, as a sweep gives each variant its own seeds."""
         sim = experiment.simulation
         key = (round(sim.duration / sim.dt), sim.dt, experiment.sample_time, plant.n_inputs,
                plant.n_outputs, isinstance(experiment.controller, OpenLoop),
-               *map(self.key, (*experiment.reference, None, *experiment.disturbances, None,
-                               *experiment.noise)))
+               *map(self.key, (*experiment.reference, None, *experiment.disturbances)))
+        noisy_key = (*key, None, *map(self.key, experiment.noise)) if experiment.noise else key
+        signals = self.sampled_signals.get(noisy_key)
+        if signals is not None:
+            return signals
         signals = self.sampled_signals.get(key)
         if signals is None:
-            signals = self.sampled_signals[key] = _signals(experiment, plant)
-            for value in vars(signals).values():
-                if isinstance(value, np.ndarray):
-                    value.flags.writeable = False
+            signals = self.sampled_signals[key] = _signals(experiment, plant, ())
+        if experiment.noise:
+            signals = self.sampled_signals[noisy_key] = replace(
+                signals, noise=sample_noise(experiment.noise, plant.n_outputs, signals.t.size))
+        for value in vars(signals).values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
         return signals
 
     def controller(self, experiment: Experiment, plant: LinearPlant,

@@ -9,6 +9,7 @@ the signals against their closed form (unit step from 0 s, 5 N load from 0.2 s).
 from __future__ import annotations
 
 import dataclasses
+import json
 import struct
 from pathlib import Path
 
@@ -19,6 +20,8 @@ from scipy.signal import cont2discrete
 from ctrlrun.compile import Pipeline, compile_experiment, compile_experiments, simulate_pipeline
 from ctrlrun.errors import CtrlrunError, NumericalRangeError, UncontrollableError
 from ctrlrun.spec import load
+from ctrlrun.spec.loader import loads
+from ctrlrun.sweep import plan_variants
 from tests.conftest import make_experiment
 
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
@@ -206,3 +209,16 @@ def test_compile_experiments_nonlinear_plant_matches_compile(name):
     assert type(got.sampled_plant) is type(expected.sampled_plant)
     assert got.sampled_plant.h == expected.sampled_plant.h
     assert got.nonlinear is not None
+
+
+def test_compile_experiments_noisy_sweep_variants_share_all_but_their_noise():
+    """A sweep seeds each variant's noise apart (plan_variants): the step and load arrays
+    are sampled once, the noise per variant, each as compile_experiment gives it."""
+    base = msd(noise=[{"kind": "gaussian", "std": 0.01, "seed": 3}])
+    data = base.model_dump(mode="json", exclude_none=True)
+    data["sweep"] = {"samples": 4, "seed": 0, "parameters": {"plant.params.k": {"relative": 0.2}}}
+    experiments = [v.experiment for v in plan_variants(loads(json.dumps(data)))]  # JSON is YAML
+    got = compile_experiments(experiments)
+    assert_as_compiled(got, experiments)
+    assert len({id(p.signals.r) for p in got}) == len({id(p.signals.d_in) for p in got}) == 1
+    assert len({p.signals.noise.tobytes() for p in got}) == 4

@@ -12,7 +12,7 @@ import numpy as np
 from ctrlrun.sim.trajectory import trajectory_values
 from ctrlrun.spec import signals as spec
 
-__all__ = ["SampledSignals", "evaluate", "reference_preview", "sample_signals"]
+__all__ = ["SampledSignals", "evaluate", "reference_preview", "sample_noise", "sample_signals"]
 
 
 @dataclass(frozen=True)
@@ -124,16 +124,21 @@ def sample_signals(
     inputs for an open-loop controller).
     """
     rows = n_outputs if reference_channels is None else reference_channels
-    measurement = np.zeros((n_outputs, t.size))
-    for source in noise:
-        rng = np.random.default_rng(source.seed)
-        measurement[source.channel - 1] += source.std * rng.standard_normal(t.size)
     return SampledSignals(
         t=t,
         r=_total(reference, t, rows),
         d_in=_total([d for d in disturbances if d.enters == "input"], t, n_inputs),
         d_out=_total([d for d in disturbances if d.enters == "output"], t, n_outputs),
-        noise=measurement,
+        noise=sample_noise(noise, n_outputs, t.size),
         r_before=_total(reference, np.array([-sample_time]), rows)[:, 0],
         r_derivatives=_derivatives(reference, t, rows),
     )
+
+
+def sample_noise(noise: Sequence[spec.GaussianNoise], n_outputs: int, size: int) -> np.ndarray:
+    """Each output's sum of its seeded Gaussian sources over ``size`` samples (rows)."""
+    measurement = np.zeros((n_outputs, size))
+    for source in noise:
+        rng = np.random.default_rng(source.seed)
+        measurement[source.channel - 1] += source.std * rng.standard_normal(size)
+    return measurement
