@@ -24,7 +24,7 @@ from ctrlrun.analysis.frequency import Loop, margins
 from ctrlrun.analysis.sampled_loop import sampled_loop_model
 from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
 from ctrlrun.checks import evaluate_checks
-from ctrlrun.compile import Pipeline, compile_experiment
+from ctrlrun.compile import Pipeline, compile_experiment, compile_experiments
 from ctrlrun.errors import CtrlrunError, RunError, SimulationDivergedError
 from ctrlrun.pipeline import (
     REPORTED_MARGINS,
@@ -65,13 +65,12 @@ def batched_outcomes(experiments: Sequence[Experiment], *,
         experiment (a diverged variant: exit 3 with run's message), ``t`` and ``y`` for
         the overlay; None when any experiment needs the per-variant path.
     """
-    if not experiments:
+    if not experiments or not all(map(_spec_batchable, experiments)):
         return None
     pipelines = []
-    for experiment in experiments:
-        pipeline = _batchable(experiment)
-        if pipeline is None:
-            return None
+    for pipeline in compile_experiments(experiments):
+        if not isinstance(pipeline, Pipeline) or not _pipeline_batchable(pipeline):
+            return None  # the per-variant path reports a compile error as run does
         pipelines.append(pipeline)
     plants = [p.sampled_plant for p in pipelines]
     controllers = [p.controller for p in pipelines]
@@ -96,25 +95,29 @@ def batched_outcomes(experiments: Sequence[Experiment], *,
 def batches(experiment: Experiment) -> bool:
     """True when ``experiment`` alone would take the fast path (its sweep's variants
     likely do too: they share its structure unless a value changes it)."""
-    return _batchable(experiment) is not None
-
-
-def _batchable(experiment: Experiment) -> Pipeline | None:
-    """The compiled experiment if the fast path computes all it reports, else None."""
-    if getattr(experiment.controller, "tuning", None) is not None:
-        return None
-    if any(check.metric in _PER_VARIANT_CHECKS for check in experiment.checks):
-        return None
+    if not _spec_batchable(experiment):
+        return False
     try:
-        pipeline = compile_experiment(experiment)
-    except CtrlrunError:  # the per-variant path reports it as run does
-        return None
+        return _pipeline_batchable(compile_experiment(experiment))
+    except CtrlrunError:
+        return False
+
+
+def _spec_batchable(experiment: Experiment) -> bool:
+    """False when the experiment asks for what only ``pipeline.run`` computes (tuning, the
+    Routh array, structure or Lyapunov checks)."""
+    return (getattr(experiment.controller, "tuning", None) is None
+            and not any(check.metric in _PER_VARIANT_CHECKS for check in experiment.checks))
+
+
+def _pipeline_batchable(pipeline: Pipeline) -> bool:
+    """True for a linear SISO plant under a traceable output-feedback law."""
     plant, controller = pipeline.plant, pipeline.controller
     linear_siso = (pipeline.nonlinear is None and isinstance(pipeline.sampled_plant, DiscretePlant)
                    and plant.n_inputs == 1 and plant.n_outputs == 1)
     feedback = (controller.traceable and not controller.measures_state
                 and not pipeline.open_loop and not hasattr(controller, "solve_log"))
-    return pipeline if linear_siso and feedback else None
+    return linear_siso and feedback
 
 
 def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDivergedError,
