@@ -12,7 +12,9 @@ A discrete plant (``LinearPlant.dt`` set) is already this model at its own sampl
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -24,7 +26,7 @@ from ctrlrun.plants.linear import LinearPlant
 from ctrlrun.plants.memo import per_plant
 from ctrlrun.sim.ops import Ops
 
-__all__ = ["DiscretePlant", "discretize"]
+__all__ = ["DiscretePlant", "augmented_matrices", "discretize", "discretize_many"]
 
 
 @dataclass(frozen=True)
@@ -97,24 +99,33 @@ class DiscretePlant:
 
     def augmented(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C) of ξ[k+1] = A ξ + B u, y = C ξ: the same model as one matrix triple."""
-        n, nu, N = self.n_states, self.n_inputs, self.delay_steps
-        size = self.n_augmented
-        A = np.zeros((size, size))
-        B = np.zeros((size, nu))
-        A[:n, :n] = self.Phi
-        if N == 0:
-            B[:n] = self.Gamma0
-        else:
-            A[:n, n + (N - 1) * nu: n + N * nu] = self.Gamma0
-        if self.Gamma1 is not None:
-            A[:n, n + N * nu:] += self.Gamma1
-        B[n: n + nu] = np.eye(nu)
-        A[n + nu:, n: n + N * nu] = np.eye(N * nu)
-        C = np.zeros((self.n_outputs, size))
-        C[:, :n] = self.C
-        if self.D is not None:
-            C[:, n + N * nu:] = self.D
-        return A, B, C
+        return augmented_matrices(self.Phi, self.Gamma0, self.Gamma1, self.C, self.D,
+                                  self.delay_steps)
+
+
+def augmented_matrices(Phi: np.ndarray, Gamma0: np.ndarray, Gamma1: np.ndarray | None,
+                       C: np.ndarray, D: np.ndarray | None, delay_steps: int
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``DiscretePlant.augmented`` of the given matrices, or of stacks of them (leading
+    axes: one loop each), so that a batch of plants gets the same values."""
+    batch, (n, nu), N = Phi.shape[:-2], Gamma0.shape[-2:], delay_steps
+    size = n + (N + 1) * nu
+    A = np.zeros((*batch, size, size))
+    B = np.zeros((*batch, size, nu))
+    A[..., :n, :n] = Phi
+    if N == 0:
+        B[..., :n, :] = Gamma0
+    else:
+        A[..., :n, n + (N - 1) * nu: n + N * nu] = Gamma0
+    if Gamma1 is not None:
+        A[..., :n, n + N * nu:] += Gamma1
+    B[..., n: n + nu, :] = np.eye(nu)
+    A[..., n + nu:, n: n + N * nu] = np.eye(N * nu)
+    augmented_C = np.zeros((*batch, C.shape[-2], size))
+    augmented_C[..., :n] = C
+    if D is not None:
+        augmented_C[..., n + N * nu:] = D
+    return A, B, augmented_C
 
 
 @per_plant
@@ -132,11 +143,7 @@ def discretize(plant: LinearPlant, h: float) -> DiscretePlant:
     n, nu = plant.n_states, plant.n_inputs
     if plant.dt is not None:
         return _discrete(plant, h)
-    steps = plant.delay / h
-    N = math.floor(steps + 1e-9)
-    m = max(0.0, plant.delay - N * h)
-    if m < 1e-12 * max(h, 1.0):
-        m = 0.0
+    N, m = _delay_split(plant.delay, h)
     Phi, integral_full = _zoh(plant.A, plant.B, h)
     Gamma1 = None
     if m > 0:
@@ -155,6 +162,58 @@ def discretize(plant: LinearPlant, h: float) -> DiscretePlant:
     return DiscretePlant(Phi, Gamma0, Gamma1, gamma, plant.C, D, N, h, n, nu)
 
 
+def discretize_many(plants: Sequence[LinearPlant], h: float | Sequence[float]
+                    ) -> list[DiscretePlant | None]:
+    """``discretize(plant, h)`` of each plant (``h`` one sample time, s, or one each),
+    the exponentials of plants alike in size stacked into one ``expm`` call.
+
+    Equal to ``discretize`` value for value; a plant with a fractional sample of dead
+    time, or a discrete one, is sampled by ``discretize`` itself. None where ``discretize``
+    would raise NumericalRangeError (e^(Ah) out of the floating-point range): its caller
+    calls ``discretize`` for that plant to get the error.
+    """
+    steps = np.broadcast_to(np.asarray(h, float), (len(plants),))
+    result: list[DiscretePlant | None] = [None] * len(plants)
+    groups: dict[tuple[int, int, bool], list[int]] = {}
+    for i, (plant, tau) in enumerate(zip(plants, steps, strict=True)):
+        _, m = _delay_split(plant.delay, float(tau))
+        if plant.dt is not None or m > 0:
+            with contextlib.suppress(NumericalRangeError):
+                result[i] = discretize(plant, float(tau))
+            continue
+        groups.setdefault((plant.n_states, plant.n_inputs, plant.offset is not None),
+                          []).append(i)
+    for (_, _, offset), members in groups.items():
+        tau = steps[members]
+        Phi, Gamma0, finite = zoh_many(np.stack([plants[i].A for i in members]),
+                                       np.stack([plants[i].B for i in members]), tau)
+        gamma = None
+        if offset:
+            _, offset_integral, offset_finite = zoh_many(
+                np.stack([plants[i].A for i in members]),
+                np.stack([plants[i].offset.reshape(-1, 1) for i in members]), tau)
+            gamma, finite = offset_integral[..., 0], finite & offset_finite
+        for arrays in (Phi, Gamma0, gamma):
+            if arrays is not None:
+                arrays.flags.writeable = False
+        for j, i in enumerate(members):
+            if finite[j]:
+                plant = plants[i]
+                N, _ = _delay_split(plant.delay, float(tau[j]))
+                D = plant.D if np.any(plant.D) else None
+                result[i] = DiscretePlant(Phi[j], Gamma0[j], None,
+                                          None if gamma is None else gamma[j], plant.C, D, N,
+                                          float(tau[j]), plant.n_states, plant.n_inputs)
+    return result
+
+
+def _delay_split(delay: float, h: float) -> tuple[int, float]:
+    """(N, m): the dead time as N whole samples of ``h`` and a fraction m (s), 0 ≤ m < h."""
+    N = math.floor(delay / h + 1e-9)
+    m = max(0.0, delay - N * h)
+    return N, 0.0 if m < 1e-12 * max(h, 1.0) else m
+
+
 def _discrete(plant: LinearPlant, h: float) -> DiscretePlant:
     """The discrete plant itself as a DiscretePlant at h = its dt."""
     if not math.isclose(h, plant.dt, rel_tol=1e-9):
@@ -169,19 +228,46 @@ def _discrete(plant: LinearPlant, h: float) -> DiscretePlant:
 
 def _zoh(A: np.ndarray, B: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
     """(e^{Aτ}, ∫₀^τ e^{As} ds B) from one block matrix exponential."""
-    n, nu = B.shape
-    block = np.zeros((n + nu, n + nu))
-    block[:n, :n] = A * tau
-    block[:n, n:] = B * tau
+    Phi, Gamma, finite = zoh_many(A, B, np.asarray(tau))
+    if not finite:
+        raise _range_error(A, B, tau)
+    return Phi, Gamma
+
+
+def zoh_many(A: np.ndarray, B: np.ndarray, tau: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``_zoh`` of stacked (…, n, n) A and (…, n, nu) B at τ (…,) s, one exponential each.
+
+    Returns e^{Aτ}, the input integral and a mask, False where the exponential left the
+    floating-point range (or LAPACK failed): there ``_zoh`` raises NumericalRangeError.
+    """
+    n, nu = B.shape[-2:]
+    block = np.zeros((*B.shape[:-2], n + nu, n + nu))
+    scale = tau[..., None, None]
+    block[..., :n, :n] = A * scale
+    block[..., :n, n:] = B * scale
     with np.errstate(over="ignore", invalid="ignore"):
         try:
             E = expm(block)
-        except np.linalg.LinAlgError:
-            E = np.full_like(block, np.nan)
-    if not np.all(np.isfinite(E)):
-        scale = np.max(np.abs(block), initial=0.0)
-        raise NumericalRangeError(
-            f"the plant cannot be sampled at {tau:g} s: e^(A·{tau:g}) leaves the floating-point "
-            f"range (largest entry of A·h is {scale:.3g}); rescale the model or its units",
-            stage="discretize")
-    return E[:n, :n], E[:n, n:]
+        except np.linalg.LinAlgError:  # one failed slice must not fail its neighbours
+            E = np.stack([_expm_or_nan(b) for b in block.reshape(-1, n + nu, n + nu)]
+                         ).reshape(block.shape)
+    finite = np.all(np.isfinite(E), axis=(-2, -1))
+    return E[..., :n, :n], E[..., :n, n:], finite
+
+
+def _expm_or_nan(block: np.ndarray) -> np.ndarray:
+    """expm of one block, NaN where LAPACK fails on it."""
+    try:
+        return expm(block)
+    except np.linalg.LinAlgError:
+        return np.full_like(block, np.nan)
+
+
+def _range_error(A: np.ndarray, B: np.ndarray, tau: float) -> NumericalRangeError:
+    """The error of a plant whose e^(Aτ) leaves the floating-point range."""
+    scale = max(np.max(np.abs(A * tau), initial=0.0), np.max(np.abs(B * tau), initial=0.0))
+    return NumericalRangeError(
+        f"the plant cannot be sampled at {tau:g} s: e^(A·{tau:g}) leaves the floating-point "
+        f"range (largest entry of A·h is {scale:.3g}); rescale the model or its units",
+        stage="discretize")

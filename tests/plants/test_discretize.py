@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from ctrlrun.plants.discretize import discretize
+from ctrlrun.errors import NumericalRangeError
+from ctrlrun.plants.discretize import discretize, discretize_many
 from ctrlrun.plants.linear import LinearPlant, from_transfer_function
 from ctrlrun.sim.ops import NUMPY
 
@@ -61,3 +62,46 @@ def test_discretize_affine_offset_settles_at_the_equilibrium():
     for _ in range(100):
         xi = sampled.step(xi, np.zeros(1), NUMPY)
     assert xi[0] == pytest.approx(25.0, abs=1e-12)
+
+
+def _assert_same_sampled(many, one):
+    """Every field of two DiscretePlants equal, value for value."""
+    for name in ("Phi", "Gamma0", "Gamma1", "gamma", "C", "D"):
+        a, b = getattr(many, name), getattr(one, name)
+        assert (a is None) == (b is None), name
+        if a is not None:
+            np.testing.assert_array_equal(a, b, err_msg=name)
+    assert (many.delay_steps, many.h, many.n_states, many.n_inputs) == (
+        one.delay_steps, one.h, one.n_states, one.n_inputs)
+
+
+def test_discretize_many_equals_discretize_per_plant():
+    # Reference: discretize of each plant alone, and scipy's ZOH for one of them.
+    rng = np.random.default_rng(5)
+    plants = [from_transfer_function([1.0], [m, b, k])
+              for m, b, k in rng.uniform(0.8, 1.2, (20, 3)) * [1.0, 0.5, 2.0]]
+    plants += [from_transfer_function([1.0, 2.0], [1.0, 0.4, 3.0], 0.3),   # whole samples
+               from_transfer_function([1.0], [1.5, 1.0], 0.037),          # fractional
+               from_transfer_function([0.5], [1.0, -0.9], dt=0.01),        # discrete
+               from_transfer_function([2.0, 1.0], [1.0, 3.0]),             # biproper
+               LinearPlant(np.array([[-0.05]]), np.array([[0.8]]), np.eye(1),
+                           np.zeros((1, 1)), np.array([25.0]), offset=np.array([1.25])),
+               from_transfer_function([1.0], [1.0, -1e6])]                 # out of range
+    many = discretize_many(plants, 0.01)
+    for plant, sampled in zip(plants[:-1], many, strict=False):
+        _assert_same_sampled(sampled, discretize(plant, 0.01))
+    assert many[-1] is None
+    with pytest.raises(NumericalRangeError):
+        discretize(plants[-1], 0.01)
+    Ad, Bd, *_ = signal.cont2discrete((plants[0].A, plants[0].B, plants[0].C, plants[0].D),
+                                      0.01, method="zoh")
+    np.testing.assert_allclose(many[0].Phi, Ad, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(many[0].Gamma0, Bd, rtol=1e-12, atol=1e-14)
+
+
+def test_discretize_many_takes_one_sample_time_per_plant():
+    # Reference: discretize at each plant's own sample time.
+    plants = [from_transfer_function([1.0], [1.0, 1.0, 1.0])] * 3
+    steps = [0.01, 0.1, 0.5]
+    for plant, h, sampled in zip(plants, steps, discretize_many(plants, steps), strict=True):
+        _assert_same_sampled(sampled, discretize(plant, h))
