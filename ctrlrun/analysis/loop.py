@@ -18,6 +18,7 @@ from ctrlrun.analysis.frequency import Loop
 from ctrlrun.errors import IllPosedLoopError
 
 __all__ = [
+    "ILL_POSED_TOLERANCE",
     "PADE_ORDER",
     "LoopModel",
     "Mode",
@@ -32,7 +33,7 @@ __all__ = [
 
 PADE_ORDER = 6
 # |1 + L(∞)| at or below this is an ill-posed loop (rounding of the gain products).
-_ILL_POSED_TOLERANCE = 1e-9
+ILL_POSED_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -89,7 +90,7 @@ class LoopModel:
     def check_well_posed(self) -> None:
         """Raise IllPosedLoopError when 1 + L(∞) = 0 (the closed loop is not proper)."""
         feedthrough = self.at_infinity()
-        if abs(1.0 + feedthrough) <= _ILL_POSED_TOLERANCE:
+        if abs(1.0 + feedthrough) <= ILL_POSED_TOLERANCE:
             raise IllPosedLoopError(
                 f"ill-posed loop: L(∞) = {feedthrough:.6g}, so 1 + L(∞) = 0 and the closed "
                 "loop L/(1 + L) is not proper (an algebraic loop with no solution); change the "

@@ -29,6 +29,7 @@ __all__ = [
     "DISCRETE_LOOP_DESCRIPTION",
     "SAMPLED_LOOP_DESCRIPTION",
     "controller_transfer_function",
+    "law_transfer_function",
     "minimal_plant",
     "sampled_loop_model",
     "sampled_plant_transfer_function",
@@ -86,7 +87,12 @@ def _remembered_controller_tf(controller: Controller, shifted: bool
 
 def _controller_tf(controller: Controller, shifted: bool) -> tuple[np.ndarray, np.ndarray]:
     """``controller_transfer_function``, computed."""
-    A, B, C, D = controller.feedback_state_space()
+    return law_transfer_function(*controller.feedback_state_space(), shifted=shifted)
+
+
+def law_transfer_function(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, *,
+                          shifted: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """``controller_transfer_function`` of a law's (A, B, C, D) from y to u (read-only)."""
     num, den = bare_plant(A, B, C, D).transfer_function()
     num = np.pad(num, (den.size - num.size, 0))
     common = 0

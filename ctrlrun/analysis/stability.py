@@ -25,7 +25,8 @@ from ctrlrun.plants.discretize import DiscretePlant, discretize
 from ctrlrun.plants.linear import LinearPlant
 from ctrlrun.plants.memo import per_plant
 
-__all__ = ["ClosedLoopStability", "closed_loop_matrix", "closed_loop_stability"]
+__all__ = ["STABLE_TOL", "ClosedLoopStability", "closed_loop_blocks", "closed_loop_matrix",
+           "closed_loop_stability", "model_description", "verdict_of_poles"]
 
 MODEL_DESCRIPTION = (
     "sampled-data loop: minimal plant, exact ZOH at the controller period with its dead "
@@ -38,7 +39,7 @@ DISCRETE_MODEL_DESCRIPTION = (
 )
 # A law that reads the state sees every plant state: none is cancelled away.
 _EVERY_STATE = "every plant state (the law reads the state)"
-_STABLE_TOL = 1e-9
+STABLE_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -68,10 +69,15 @@ def closed_loop_stability(plant: LinearPlant, controller: Controller) -> ClosedL
     A discrete plant is taken as it is (its dt is the controller's period).
     """
     verdict = _stability(plant, controller)
-    model = MODEL_DESCRIPTION if plant.dt is None else DISCRETE_MODEL_DESCRIPTION
-    if controller.measures_state:
-        model = model.replace("minimal plant", _EVERY_STATE)
-    return replace(verdict, model=model)
+    return replace(verdict, model=model_description(plant.dt is not None,
+                                                    controller.measures_state))
+
+
+def model_description(discrete: bool, measures_state: bool) -> str:
+    """The ``model`` text of a loop's verdict: its plant continuous or ``discrete``, all
+    its states kept when the law ``measures_state``."""
+    model = DISCRETE_MODEL_DESCRIPTION if discrete else MODEL_DESCRIPTION
+    return model.replace("minimal plant", _EVERY_STATE) if measures_state else model
 
 
 def _stability(plant: LinearPlant, controller: Controller) -> ClosedLoopStability:
@@ -79,17 +85,18 @@ def _stability(plant: LinearPlant, controller: Controller) -> ClosedLoopStabilit
     sampled = _sampled(plant, controller)
     if is_periodic(controller):
         n = controller.period_ticks
-        return _from_poles(np.linalg.eigvals(monodromy(sampled, controller)), n * h, "periodic",
-                           f"multi-rate law, periodic over {n} ticks of {h:g} s: the poles are "
-                           f"the eigenvalues of the loop's map over {n * h:g} s (monodromy "
-                           f"matrix), their s equivalents ln(z)/{n * h:g} s")
+        poles = np.linalg.eigvals(monodromy(sampled, controller))
+        return verdict_of_poles(poles, n * h, "periodic",
+                                f"multi-rate law, periodic over {n} ticks of {h:g} s: the poles "
+                                f"are the eigenvalues of the loop's map over {n * h:g} s "
+                                f"(monodromy matrix), their s equivalents ln(z)/{n * h:g} s")
     Ac, _, Cc, Dc = controller.feedback_state_space()
     if sampled.n_augmented + Ac.shape[0] > DENSE_ORDER and not controller.measures_state:
         if not np.any(Dc) and not np.any(Cc):
             return _open_loop_stability(sampled, Ac, h)
         if plant.n_inputs == 1 and plant.n_outputs == 1:
             return _delay_line_stability(sampled, controller)
-    return _from_poles(np.linalg.eigvals(_closed_loop(sampled, controller)), h)
+    return verdict_of_poles(np.linalg.eigvals(_closed_loop(sampled, controller)), h)
 
 
 @per_plant
@@ -119,19 +126,27 @@ def _closed_loop(sampled: DiscretePlant, controller: Controller) -> np.ndarray:
     Ap, Bp, Cp = sampled.augmented()
     if controller.measures_state:
         Cp = np.vstack([Cp, np.eye(sampled.n_states, sampled.n_augmented)])
-    top = np.hstack([Ap + Bp @ Dc @ Cp, Bp @ Cc])
-    bottom = np.hstack([Bc @ Cp, Ac])
-    return np.vstack([top, bottom])
+    return closed_loop_blocks(Ap, Bp, Cp, Ac, Bc, Cc, Dc)
 
 
-def _from_poles(poles: np.ndarray, h: float, method: str = "eigenvalues",
-                note: str | None = None) -> ClosedLoopStability:
-    """The verdict of listed poles, with their continuous equivalents ln(z)/h."""
+def closed_loop_blocks(Ap: np.ndarray, Bp: np.ndarray, Cp: np.ndarray, Ac: np.ndarray,
+                       Bc: np.ndarray, Cc: np.ndarray, Dc: np.ndarray) -> np.ndarray:
+    """[[Ap + Bp Dc Cp, Bp Cc], [Bc Cp, Ac]] of one loop, or of stacks of loops (leading
+    axes), so that a batch of loops gets the same matrices."""
+    top = np.concatenate([Ap + Bp @ Dc @ Cp, Bp @ Cc], axis=-1)
+    bottom = np.concatenate([Bc @ Cp, Ac], axis=-1)
+    return np.concatenate([top, bottom], axis=-2)
+
+
+def verdict_of_poles(poles: np.ndarray, h: float, method: str = "eigenvalues",
+                     note: str | None = None, model: str = MODEL_DESCRIPTION
+                     ) -> ClosedLoopStability:
+    """The verdict of listed poles, with their continuous equivalents ln(z)/h (h in s)."""
     radius = float(np.max(np.abs(poles), initial=0.0))
     nonzero = poles[np.abs(poles) > 1e-12]
     continuous = np.log(nonzero.astype(complex)) / h
-    return ClosedLoopStability(poles, continuous, radius, radius < 1 - _STABLE_TOL, method=method,
-                               note=note)
+    return ClosedLoopStability(poles, continuous, radius, radius < 1 - STABLE_TOL, model,
+                               method, note)
 
 
 def _delay_line_stability(sampled: DiscretePlant, controller: Controller
@@ -148,7 +163,7 @@ def _delay_line_stability(sampled: DiscretePlant, controller: Controller
     b_p, a_p = sampled_plant_transfer_function(sampled)
     b_c, a_c = controller_transfer_function(controller)
     a, b = np.polymul(a_p, a_c), np.polymul(b_p, b_c)
-    stable = characteristic_zero_count(a, b, N, 1 - _STABLE_TOL) == N + a.size - 1
+    stable = characteristic_zero_count(a, b, N, 1 - STABLE_TOL) == N + a.size - 1
     note = (f"the {N + a.size - 1} closed-loop poles (a delay line of {N} samples) are not "
             f"listed: stability and the spectral radius come from the argument principle "
             f"on z^{N}·a(z) + b(z)")
@@ -162,5 +177,5 @@ def _open_loop_stability(sampled: DiscretePlant, Ac: np.ndarray, h: float
     """No feedback: the poles are the plant's and the controller's; the register's are 0."""
     poles = np.concatenate([np.linalg.eigvals(sampled.Phi), np.linalg.eigvals(Ac)])
     register = sampled.n_augmented - sampled.n_states
-    return _from_poles(poles, h, "open_loop",
+    return verdict_of_poles(poles, h, "open_loop",
                        f"the {register} poles at z = 0 of the dead-time register are not listed")

@@ -9,8 +9,8 @@ from numpy.typing import ArrayLike
 
 from ctrlrun.spec import plants as spec
 
-__all__ = ["LinearPlant", "OperatingPoint", "bare_plant", "companion", "from_transfer_function",
-           "linear_plant"]
+__all__ = ["LinearPlant", "OperatingPoint", "bare_plant", "companion", "companion_arrays",
+           "feedthrough_numerator", "from_transfer_function", "linear_plant"]
 
 
 @dataclass(frozen=True)
@@ -66,9 +66,17 @@ class LinearPlant:
             return self.D[0].copy(), np.ones(1)
         # C (sI - A)^{-1} B + D = (det(sI - A + BC) + (D - 1) det(sI - A)) / det(sI - A).
         den = np.poly(self.A)
-        num = np.poly(self.A - self.B @ self.C) + (self.D[0, 0] - 1.0) * den
-        num = np.where(np.abs(num) <= 1e-12 * np.max(np.abs(num), initial=0.0), 0.0, num)
-        return _trim(num), den
+        return _trim(feedthrough_numerator(np.poly(self.A - self.B @ self.C), den,
+                                           self.D[0, 0])), den
+
+
+def feedthrough_numerator(closed: np.ndarray, den: np.ndarray, d: ArrayLike) -> np.ndarray:
+    """num of C (sI − A)^{−1} B + D from closed = det(sI − A + BC), den = det(sI − A)
+    and D (highest power first; rows of stacks alike, ``d`` one per row), leading zeros
+    kept: coefficients at or below 1e-12 of the largest are rounding and set to 0."""
+    num = closed + (d - 1.0) * den
+    scale = np.max(np.abs(num), axis=-1, keepdims=True, initial=0.0)
+    return np.where(np.abs(num) <= 1e-12 * scale, 0.0, num)
 
 
 def bare_plant(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None = None
@@ -118,16 +126,25 @@ def companion(num: ArrayLike, den: ArrayLike
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Controllable canonical (A, B, C, D) of a proper num/den, highest power first."""
     num, den = _trim(np.atleast_1d(np.asarray(num, float))), _trim(np.asarray(den, float))
-    num, den = num / den[0], den / den[0]
-    n = len(den) - 1
-    num = np.concatenate([np.zeros(n + 1 - len(num)), num])
-    D = np.array([[num[0]]])
-    A = np.zeros((n, n))
+    return companion_arrays(num, den)
+
+
+def companion_arrays(num: np.ndarray, den: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``companion`` of num and den without leading zeros, or of stacks of them (leading
+    axes: one plant each, all of one degree), so that a batch gets the same values."""
+    batch = den.shape[:-1]
+    num, den = num / den[..., :1], den / den[..., :1]
+    n = den.shape[-1] - 1
+    num = np.concatenate([np.zeros((*batch, n + 1 - num.shape[-1])), num], axis=-1)
+    D = num[..., None, :1]
+    A = np.zeros((*batch, n, n))
     if n:
-        A[0] = -den[1:]
-        A[1:, :-1] = np.eye(n - 1)
-    B = np.eye(n, 1)
-    C = (num[1:] - num[0] * den[1:]).reshape(1, n)
+        A[..., 0, :] = -den[..., 1:]
+        A[..., 1:, :-1] = np.eye(n - 1)
+    B = np.zeros((*batch, n, 1))
+    B[..., :1, :] = 1.0
+    C = (num[..., 1:] - num[..., :1] * den[..., 1:])[..., None, :]
     return A, B, C, D
 
 

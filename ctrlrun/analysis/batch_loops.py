@@ -1,0 +1,313 @@
+"""The sampled loops of many variants at once: their stability and loop models.
+
+``closed_loop_stability`` and ``sampled_loop_model`` of one variant cancel common
+pole-zero pairs (np.roots of the plant's num and den), realise the rest in companion
+form, sample it (exact ZOH), form the closed-loop matrix and its eigenvalues and the
+sampled plant's transfer functions (in z and in x = z − 1). Here every step is taken on
+stacks of variants of one structure (state count, controller order, feedthrough), with
+the same arithmetic: LAPACK per matrix in ``eigvals`` and ``expm``, and np.poly's
+convolutions written out over the variant axis (its complex products as np.convolve's
+BLAS dot forms them, real and imaginary sums apart), so each variant gets the values
+its own call gives.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ctrlrun.analysis.delay_line import DENSE_ORDER
+from ctrlrun.analysis.loop import ILL_POSED_TOLERANCE, LoopModel
+from ctrlrun.analysis.periodic import is_periodic
+from ctrlrun.analysis.sampled_loop import law_transfer_function
+from ctrlrun.analysis.stability import (
+    STABLE_TOL,
+    ClosedLoopStability,
+    closed_loop_blocks,
+    model_description,
+)
+from ctrlrun.controllers import Controller
+from ctrlrun.plants.discretize import augmented_matrices, zoh_many
+from ctrlrun.plants.linear import LinearPlant, companion_arrays, feedthrough_numerator
+
+__all__ = ["batched_sampled_loops", "poly_many", "roots_many"]
+
+# minimal_plant's tolerance; a pair within twice it is left to the per-variant path.
+_CANCEL_TOL = 1e-7
+_TINY = 1e-290
+_LoopResult = tuple[ClosedLoopStability, LoopModel]
+
+
+def batched_sampled_loops(plants: Sequence[LinearPlant], controllers: Sequence[Controller]
+                          ) -> list[_LoopResult | None]:
+    """``(closed_loop_stability(p, c), sampled_loop_model(p, c))`` of each variant.
+
+    Covered: a SISO plant (continuous, or discrete at the controller's period) without
+    dead time under a law that does not read the state and is not multi-rate, the loop
+    well posed (``check_well_posed`` passes). None for any other variant, and for one
+    where either function would raise or a pole and zero nearly cancel: the caller runs
+    the per-variant functions for it (and gets their error).
+    """
+    result: list[_LoopResult | None] = [None] * len(plants)
+    groups: dict[tuple[int, bool, int], list[int]] = {}
+    laws = {}
+    for i, (plant, controller) in enumerate(zip(plants, controllers, strict=True)):
+        law = _covered_law(plant, controller)
+        if law is not None:
+            laws[i] = law
+            groups.setdefault((plant.n_states, plant.dt is not None, law[0].shape[0]),
+                              []).append(i)
+    for (_, discrete, _), members in groups.items():
+        index = np.array(members)
+        for i, pair in zip(members, _group(index, plants, controllers, laws, discrete),
+                           strict=True):
+            result[i] = pair
+    return result
+
+
+def _covered_law(plant: LinearPlant, controller: Controller
+                 ) -> tuple[np.ndarray, ...] | None:
+    """The controller's (Ac, Bc, Cc, Dc) if the batch covers the variant, else None."""
+    if (plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0 or plant.delay != 0
+            or controller.measures_state or is_periodic(controller)):
+        return None
+    h = controller.sample_time
+    if plant.dt is not None and not math.isclose(h, plant.dt, rel_tol=1e-9):
+        return None  # discretize raises for it
+    law = controller.feedback_state_space()
+    Ac, Bc, Cc, _ = law
+    if Bc.shape[1] != 1 or Cc.shape[0] != 1 or plant.n_states + 1 + Ac.shape[0] > DENSE_ORDER:
+        return None
+    return law
+
+
+def _group(index: np.ndarray, plants: Sequence[LinearPlant],
+           controllers: Sequence[Controller], laws: dict[int, tuple[np.ndarray, ...]],
+           discrete: bool) -> list[_LoopResult | None]:
+    """The variants ``index`` of one structure: plants of one state count, laws of one order."""
+    A = np.stack([plants[i].A for i in index])
+    B = np.stack([plants[i].B for i in index])
+    C = np.stack([plants[i].C for i in index])
+    D = np.stack([plants[i].D for i in index])
+    h = np.array([controllers[i].sample_time for i in index], float)
+    out: list[_LoopResult | None] = [None] * index.size
+    finite = np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(B), axis=(1, 2))
+    finite &= np.all(np.isfinite(C), axis=(1, 2)) & np.all(np.isfinite(D), axis=(1, 2))
+    keep = np.flatnonzero(finite)
+    if discrete:  # minimal_plant cancels a discrete plant in x = z − 1
+        A = A - np.eye(A.shape[-1])
+    num, den, real = _transfer_functions(A[keep], B[keep], C[keep], D[keep, 0, 0])
+    lead = _leading_zeros(num)
+    ok = real & (lead < num.shape[1])
+    keys = np.stack([lead, _trailing_zeros(num), _trailing_zeros(den)], axis=1)
+    for key in np.unique(keys[ok], axis=0):
+        rows = np.flatnonzero(ok & np.all(keys == key, axis=1))
+        for j, pair in zip(keep[rows], _minimal_group(
+                num[rows, key[0]:], key[1], den[rows], key[2], index[keep[rows]], h[keep[rows]],
+                plants, controllers, laws, discrete), strict=True):
+            out[j] = pair
+    return out
+
+
+def _minimal_group(num: np.ndarray, num_trailing: int, den: np.ndarray, den_trailing: int,
+                   index: np.ndarray, h: np.ndarray, plants: Sequence[LinearPlant],
+                   controllers: Sequence[Controller], laws: dict[int, tuple[np.ndarray, ...]],
+                   discrete: bool) -> list[_LoopResult | None]:
+    """``minimal_plant``'s companion realisation of plants of one zero and pole pattern
+    (num without leading zeros), then their loops; None where a pair nearly cancels."""
+    out: list[_LoopResult | None] = [None] * index.size
+    zeros, poles = roots_many(num, num_trailing), roots_many(den, den_trailing)
+    distance = np.abs(zeros[:, :, None] - poles[:, None, :])
+    near = distance <= 2 * _CANCEL_TOL * np.maximum(1.0, np.abs(zeros))[:, :, None]
+    gain = num[:, 0] / den[:, 0]
+    ok = ~np.any(near, axis=(1, 2)) & (gain != 0) & np.isfinite(gain)
+    new_num = gain[:, None] * poly_many(zeros)[0].real  # [gain] without zeros
+    new_den = poly_many(poles)[0].real
+    Am, Bm, Cm, Dm = companion_arrays(new_num, new_den)
+    if discrete:
+        Am = Am + np.eye(Am.shape[-1])
+    ok &= np.all(np.isfinite(Am), axis=(1, 2)) & np.all(np.isfinite(Cm), axis=(1, 2))
+    ok &= np.isfinite(Dm[:, 0, 0])
+    biproper = Dm[:, 0, 0] != 0
+    for flag in (False, True):
+        rows = np.flatnonzero(ok & (biproper == flag))
+        if rows.size:
+            loops = _loops(Am[rows], Bm[rows], Cm[rows], Dm[rows] if flag else None,
+                           index[rows], h[rows], plants, controllers, laws, discrete)
+            for j, pair in zip(rows, loops, strict=True):
+                out[j] = pair
+    return out
+
+
+def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
+           index: np.ndarray, h: np.ndarray, plants: Sequence[LinearPlant],
+           controllers: Sequence[Controller], laws: dict[int, tuple[np.ndarray, ...]],
+           discrete: bool) -> list[_LoopResult | None]:
+    """The sampled loops of minimal plants (A, B, C, D) stacked: ``discretize``, the
+    closed-loop matrix and its eigenvalues, the plant's sampled transfer functions."""
+    out: list[_LoopResult | None] = [None] * index.size
+    if discrete:
+        Phi, Gamma0, finite = A, B, np.ones(index.size, bool)
+    else:
+        Phi, Gamma0, finite = zoh_many(A, B, h)
+    Ap, Bp, Cp = augmented_matrices(Phi, Gamma0, None, C, D, 0)
+    Ac, Bc, Cc, Dc = (np.stack([laws[i][k] for i in index]) for k in range(4))
+    matrix = closed_loop_blocks(Ap, Bp, Cp, Ac, Bc, Cc, Dc)
+    rows = np.flatnonzero(finite & np.all(np.isfinite(matrix), axis=(1, 2)))
+    if not rows.size:
+        return out
+    # The sampled plant as transfer_function reads it: (Φ, Γ0, C) or, with a
+    # feedthrough, the register of u[k−1] included.
+    A_tf, B_tf, C_tf = (Phi, Gamma0, C) if D is None else (Ap, Bp, Cp)
+    A_tf, B_tf, C_tf = A_tf[rows], B_tf[rows], C_tf[rows]
+    zero = np.zeros(rows.size)
+    plain = _transfer_functions(A_tf, B_tf, C_tf, zero)
+    shifted = _transfer_functions(A_tf - np.eye(A_tf.shape[-1]), B_tf, C_tf, zero)
+    valid = plain[2] & shifted[2]
+    law_tfs = _law_tfs([laws[i] for i in index[rows]])
+    plant_lead = np.minimum(_leading_zeros(plain[0]), plain[0].shape[1] - 1)
+    shifted_lead = np.minimum(_leading_zeros(shifted[0]), shifted[0].shape[1] - 1)
+    valid &= _well_posed(plain[0][np.arange(rows.size), plant_lead], plain[1],
+                         plain[0].shape[1] - plant_lead, law_tfs)
+    poles = np.linalg.eigvals(matrix[rows])
+    verdicts = _verdicts(poles, h[rows], model_description(discrete, False))
+    for k, j in enumerate(rows):
+        if valid[k]:
+            step = float(h[j])
+            law, law_shifted = law_tfs[k][:2]
+            plant_tf = plain[0][k, plant_lead[k]:], plain[1][k]
+            plant_shifted = shifted[0][k, shifted_lead[k]:], shifted[1][k]
+            out[j] = (verdicts[k], LoopModel(plant_tf, law, 0 * step, step,
+                                             (plant_shifted, law_shifted)))
+    return out
+
+
+def _verdicts(poles: np.ndarray, h: np.ndarray, model: str) -> list[ClosedLoopStability]:
+    """``verdict_of_poles`` of each row of poles (variants, n) at its period h (s).
+
+    A row of real eigenvalues is real, as eigvals gives it for its matrix alone."""
+    real = np.all(poles.imag == 0, axis=1)
+    radius = np.max(np.abs(poles), axis=1, initial=0.0)
+    nonzero = np.abs(poles) > 1e-12
+    with np.errstate(divide="ignore", invalid="ignore"):  # poles at 0 are left out below
+        continuous = np.log(poles.astype(complex)) / h[:, None]
+    every = np.all(nonzero, axis=1)
+    stable = radius < 1 - STABLE_TOL
+    return [ClosedLoopStability(poles[k].real if real[k] else poles[k],
+                                continuous[k] if every[k] else continuous[k][nonzero[k]],
+                                float(radius[k]), bool(stable[k]), model)
+            for k in range(poles.shape[0])]
+
+
+def _law_tfs(laws: Sequence[tuple[np.ndarray, ...]]) -> list[tuple]:
+    """Each law's C(z) plain and shifted, with its leading coefficients (``_well_posed``),
+    computed once per distinct law (matrices alike to the bit)."""
+    known: dict[tuple, tuple] = {}
+    found = []
+    for law in laws:
+        key = tuple((m.shape, m.tobytes()) for m in law)
+        entry = known.get(key)
+        if entry is None:
+            num, den = law_transfer_function(*law)
+            nonzero = np.flatnonzero(num)
+            usable = bool(nonzero.size and np.all(np.isfinite(num)) and np.all(np.isfinite(den)))
+            first = int(nonzero[0]) if usable else 0
+            entry = known[key] = ((num, den), law_transfer_function(*law, shifted=True),
+                                  num[first] if usable else np.nan, den[0], num.size - first,
+                                  den.size)
+        found.append(entry)
+    return found
+
+
+def _well_posed(plant_lead: np.ndarray, plant_den: np.ndarray, plant_num_size: np.ndarray,
+                law_tfs: Sequence[tuple]) -> np.ndarray:
+    """False where ``check_well_posed`` could raise (1 + L(∞) within twice its tolerance
+    of 0) or where ``LoopModel.loop`` would reject the loop or lead with another term.
+
+    L(∞) from the leading coefficients, as ``at_infinity`` reads np.convolve's first
+    nonzero term (the law's leading zeros times the plant's give zeros).
+    """
+    law_lead, law_den0, law_num_size, law_den_size = (
+        np.array([entry[k] for entry in law_tfs], float) for k in range(2, 6))
+    with np.errstate(all="ignore"):
+        lead_num, lead_den = law_lead * plant_lead, law_den0 * plant_den[:, 0]
+        num_size = law_num_size + plant_num_size
+        den_size = law_den_size + plant_den.shape[1]
+        feedthrough = np.where(num_size == den_size, lead_num / lead_den, 0.0)
+        return ((np.abs(lead_num) > _TINY) & (np.abs(lead_num) < np.inf)
+                & (np.abs(lead_den) > _TINY) & (np.abs(lead_den) < np.inf)
+                & (num_size <= den_size)
+                & (np.abs(1.0 + feedthrough) > 2 * ILL_POSED_TOLERANCE))
+
+
+def _transfer_functions(A: np.ndarray, B: np.ndarray, C: np.ndarray, d: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``LinearPlant.transfer_function`` of stacked SISO (A, B, C, D[0, 0]): num with its
+    leading zeros, den, and a mask False where np.poly would give complex coefficients
+    (or where they are not finite)."""
+    den, den_real = poly_many(np.linalg.eigvals(A))
+    closed, closed_real = poly_many(np.linalg.eigvals(A - B @ C))
+    num = feedthrough_numerator(closed.real, den.real, d[:, None])
+    finite = np.all(np.isfinite(num), axis=1) & np.all(np.isfinite(den), axis=1)
+    return num, den.real, den_real & closed_real & finite
+
+
+def poly_many(roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.poly`` of each row of ``roots`` (variants, n), value for value.
+
+    Returns the monic coefficients (variants, n + 1), complex when the roots are, and a
+    mask True where np.poly's are real (every complex root with its conjugate): there the
+    real part is np.poly's result. Complex products and sums as np.convolve forms them
+    (a BLAS dot: real and imaginary parts summed apart).
+    """
+    rows, n = roots.shape
+    a = np.zeros((rows, n + 1), roots.dtype)
+    a[:, 0] = 1.0
+    if not np.iscomplexobj(roots):
+        for k in range(n):
+            z = roots[:, k:k + 1]
+            last = -z[:, 0] * a[:, k]
+            a[:, 1:k + 1] = a[:, 1:k + 1] - z * a[:, :k]
+            a[:, k + 1] = last
+        return a, np.ones(rows, bool)
+    for k in range(n):
+        zr, zi = -roots[:, k:k + 1].real, -roots[:, k:k + 1].imag
+        pr, pi = a[:, :k].real, a[:, :k].imag
+        cr, ci = a[:, 1:k + 1].real, a[:, 1:k + 1].imag
+        xr, xi = a[:, k].real, a[:, k].imag
+        last = (xr * zr[:, 0] - xi * zi[:, 0]) + 1j * (xr * zi[:, 0] + xi * zr[:, 0])
+        a[:, 1:k + 1] = ((pr * zr + cr) - pi * zi) + 1j * (pr * zi + (pi * zr + ci))
+        a[:, k + 1] = last
+    closed = np.all(np.sort(roots, axis=1) == np.sort(roots.conj(), axis=1), axis=1)
+    return a, closed
+
+
+def roots_many(p: np.ndarray, trailing: int) -> np.ndarray:
+    """``np.roots`` of each row of ``p`` (variants, m): no leading zeros, exactly
+    ``trailing`` trailing ones. Companion-matrix eigenvalues, then the zero roots."""
+    rows, m = p.shape
+    core = p[:, :m - trailing]
+    N = core.shape[1]
+    if N > 1:
+        companion = np.zeros((rows, N - 1, N - 1), p.dtype)
+        companion[:, 1:, :-1] = np.eye(N - 2)
+        companion[:, 0, :] = -core[:, 1:] / core[:, :1]
+        found = np.linalg.eigvals(companion)
+    else:
+        found = np.zeros((rows, 0))
+    return np.concatenate([found, np.zeros((rows, trailing), found.dtype)], axis=1)
+
+
+def _leading_zeros(p: np.ndarray) -> np.ndarray:
+    """Count of exact zeros before each row's first nonzero (the row size if none)."""
+    nonzero = p != 0
+    return np.where(nonzero.any(axis=1), nonzero.argmax(axis=1), p.shape[1])
+
+
+def _trailing_zeros(p: np.ndarray) -> np.ndarray:
+    """Count of exact zeros after each row's last nonzero."""
+    return _leading_zeros(p[:, ::-1])
+
+
