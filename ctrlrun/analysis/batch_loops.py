@@ -76,7 +76,10 @@ def _covered_law(plant: LinearPlant, controller: Controller
     h = controller.sample_time
     if plant.dt is not None and not math.isclose(h, plant.dt, rel_tol=1e-9):
         return None  # discretize raises for it
-    law = controller.feedback_state_space()
+    try:
+        law = controller.feedback_state_space()
+    except (AttributeError, TypeError):  # a law without a linear part: run's error
+        return None
     Ac, Bc, Cc, _ = law
     if Bc.shape[1] != 1 or Cc.shape[0] != 1 or plant.n_states + 1 + Ac.shape[0] > DENSE_ORDER:
         return None
@@ -154,7 +157,8 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
         Phi, Gamma0, finite = zoh_many(A, B, h)
     Ap, Bp, Cp = augmented_matrices(Phi, Gamma0, None, C, D, 0)
     Ac, Bc, Cc, Dc = (np.stack([laws[i][k] for i in index]) for k in range(4))
-    matrix = closed_loop_blocks(Ap, Bp, Cp, Ac, Bc, Cc, Dc)
+    with np.errstate(invalid="ignore", over="ignore"):  # the rows out of range are dropped
+        matrix = closed_loop_blocks(Ap, Bp, Cp, Ac, Bc, Cc, Dc)
     rows = np.flatnonzero(finite & np.all(np.isfinite(matrix), axis=(1, 2)))
     if not rows.size:
         return out
@@ -203,22 +207,73 @@ def _verdicts(poles: np.ndarray, h: np.ndarray, model: str) -> list[ClosedLoopSt
 
 def _law_tfs(laws: Sequence[tuple[np.ndarray, ...]]) -> list[tuple]:
     """Each law's C(z) plain and shifted, with its leading coefficients (``_well_posed``),
-    computed once per distinct law (matrices alike to the bit)."""
-    known: dict[tuple, tuple] = {}
-    found = []
+    computed once per distinct law (matrices alike to the bit), all of one order."""
+    known: dict[tuple, int] = {}
+    distinct: list[tuple[np.ndarray, ...]] = []
+    position = []
     for law in laws:
         key = tuple((m.shape, m.tobytes()) for m in law)
-        entry = known.get(key)
-        if entry is None:
-            num, den = law_transfer_function(*law)
-            nonzero = np.flatnonzero(num)
-            usable = bool(nonzero.size and np.all(np.isfinite(num)) and np.all(np.isfinite(den)))
-            first = int(nonzero[0]) if usable else 0
-            entry = known[key] = ((num, den), law_transfer_function(*law, shifted=True),
-                                  num[first] if usable else np.nan, den[0], num.size - first,
-                                  den.size)
-        found.append(entry)
-    return found
+        if key not in known:
+            known[key] = len(distinct)
+            distinct.append(law)
+        position.append(known[key])
+    entries = []
+    for (num, den), shifted in _law_transfer_functions(distinct):
+        nonzero = np.flatnonzero(num)
+        finite = bool(np.all(np.isfinite(num)) and np.all(np.isfinite(den)))
+        if not nonzero.size:  # a law of zero gains: Loop's num is [0], L(∞) = 0
+            entries.append(((num, den), shifted, 0.0 if finite else np.nan, den[0], 0, 1))
+            continue
+        first = int(nonzero[0])
+        entries.append(((num, den), shifted, num[first] if finite else np.nan, den[0],
+                        num.size - first, den.size))
+    return [entries[k] for k in position]
+
+
+def _law_transfer_functions(laws: Sequence[tuple[np.ndarray, ...]]) -> list[tuple]:
+    """``law_transfer_function`` (plain, shifted) of laws (A, B, C, D) of one order, stacked.
+
+    The factors z common to num and den are dropped as it drops them; in x = z − 1 each
+    is divided out as np.polydiv by x + 1 does (q[k] = r[k], r[k+1] −= q[k]). A law
+    whose polynomials np.poly would give complex goes through ``law_transfer_function``.
+    """
+    A, B, C, D = (np.stack([law[k] for law in laws]) for k in range(4))
+    found: list[tuple | None] = [None] * len(laws)
+    if A.shape[-1]:
+        d = D[:, 0, 0]
+        num, den, ok = _transfer_functions(A, B, C, d)
+        shifted_num, shifted_den, shifted_ok = _transfer_functions(A - np.eye(A.shape[-1]), B,
+                                                                   C, d)
+        both = (num == 0) & (den == 0)
+        common = np.minimum(_leading_zeros(~both[:, ::-1]), den.shape[1] - 1)
+        lead = np.minimum(_leading_zeros(shifted_num), shifted_num.shape[1] - 1)
+        ok &= shifted_ok
+        for key in np.unique(np.stack([common, lead], axis=1)[ok], axis=0):
+            rows = np.flatnonzero(ok & (common == key[0]) & (lead == key[1]))
+            size = den.shape[1] - key[0]
+            x_num, x_den = shifted_num[rows, key[1]:], shifted_den[rows]
+            for _ in range(key[0]):
+                x_num, x_den = _divide_by_x_plus_1(x_num), _divide_by_x_plus_1(x_den)
+            arrays = (-num[rows, :size], den[rows, :size].copy(), -x_num, x_den.copy())
+            for array in arrays:
+                array.flags.writeable = False
+            for k, row in enumerate(rows):
+                found[row] = ((arrays[0][k], arrays[1][k]), (arrays[2][k], arrays[3][k]))
+    return [entry if entry is not None else
+            (law_transfer_function(*law), law_transfer_function(*law, shifted=True))
+            for entry, law in zip(found, laws, strict=True)]
+
+
+def _divide_by_x_plus_1(p: np.ndarray) -> np.ndarray:
+    """``np.polydiv(row, [1.0, 1.0])[0]`` of each row, value for value."""
+    if p.shape[1] == 1:
+        return np.zeros_like(p)
+    r = p + 0.0
+    quotient = np.empty((p.shape[0], p.shape[1] - 1))
+    for k in range(p.shape[1] - 1):
+        quotient[:, k] = r[:, k]
+        r[:, k + 1] = r[:, k + 1] - quotient[:, k] * 1.0
+    return quotient
 
 
 def _well_posed(plant_lead: np.ndarray, plant_den: np.ndarray, plant_num_size: np.ndarray,
@@ -236,7 +291,8 @@ def _well_posed(plant_lead: np.ndarray, plant_den: np.ndarray, plant_num_size: n
         num_size = law_num_size + plant_num_size
         den_size = law_den_size + plant_den.shape[1]
         feedthrough = np.where(num_size == den_size, lead_num / lead_den, 0.0)
-        return ((np.abs(lead_num) > _TINY) & (np.abs(lead_num) < np.inf)
+        zero_law = law_lead == 0
+        return (((np.abs(lead_num) > _TINY) | zero_law) & (np.abs(lead_num) < np.inf)
                 & (np.abs(lead_den) > _TINY) & (np.abs(lead_den) < np.inf)
                 & (num_size <= den_size)
                 & (np.abs(1.0 + feedthrough) > 2 * ILL_POSED_TOLERANCE))

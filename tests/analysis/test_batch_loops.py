@@ -17,6 +17,8 @@ from ctrlrun.analysis.batch_loops import batched_sampled_loops, poly_many, roots
 from ctrlrun.analysis.sampled_loop import sampled_loop_model
 from ctrlrun.analysis.stability import closed_loop_stability
 from ctrlrun.compile import compile_experiment
+from ctrlrun.errors import NumericalRangeError
+from ctrlrun.plants.linear import from_transfer_function
 from ctrlrun.spec import Experiment, load
 
 SEED = Path(__file__).resolve().parents[2] / "experiments" / "pid_mass_spring_damper.yaml"
@@ -172,3 +174,20 @@ def test_poly_and_roots_many_are_numpys_row_by_row():
     polynomials = np.concatenate([rng.standard_normal((50, 4)), np.zeros((50, 2))], axis=1)
     for row, got in zip(polynomials, roots_many(polynomials, 2), strict=True):
         np.testing.assert_array_equal(got, np.roots(row))
+
+
+def test_variants_the_per_variant_functions_reject_are_none():
+    # e^(10^6 · 0.001) overflows: discretize raises NumericalRangeError for the plant.
+    fast = (from_transfer_function([1.0], [1.0, -1e6]), _loop()[1])
+    with pytest.raises(NumericalRangeError):
+        closed_loop_stability(*fast)
+    sliding = compile_experiment(load(SEED.parent / "smc_seed_sat.yaml"))
+    assert batched_sampled_loops([fast[0], sliding.plant],
+                                 [fast[1], sliding.controller]) == [None, None]
+
+
+def test_a_law_of_zero_gains_is_covered():
+    # C(z) = 0: L = 0, well posed; the loop's poles are the plant's and the law's.
+    results = _assert_as_per_variant([_loop(_msd(1.0, 0.5, 2.0), kp=0.0, ki=0.0, kd=0.0)])
+    (stability, model), = results
+    assert not np.any(model.controller[0]) and stability.stable
