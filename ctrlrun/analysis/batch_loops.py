@@ -29,7 +29,7 @@ from ctrlrun.analysis.stability import (
     model_description,
 )
 from ctrlrun.controllers import Controller
-from ctrlrun.plants.discretize import augmented_matrices, zoh_many
+from ctrlrun.plants.discretize import augmented_matrices, split_delay, zoh_many
 from ctrlrun.plants.linear import LinearPlant, companion_arrays, feedthrough_numerator
 
 __all__ = ["batched_sampled_loops", "poly_many", "roots_many"]
@@ -44,52 +44,64 @@ def batched_sampled_loops(plants: Sequence[LinearPlant], controllers: Sequence[C
                           ) -> list[_LoopResult | None]:
     """``(closed_loop_stability(p, c), sampled_loop_model(p, c))`` of each variant.
 
-    Covered: a SISO plant (continuous, or discrete at the controller's period) without
-    dead time under a law that does not read the state and is not multi-rate, the loop
-    well posed (``check_well_posed`` passes). None for any other variant, and for one
-    where either function would raise or a pole and zero nearly cancel: the caller runs
-    the per-variant functions for it (and gets their error).
+    Covered: a SISO plant (continuous, or discrete at the controller's period), its dead
+    time a whole number of periods, under a law that does not read the state and is not
+    multi-rate, the loop well posed (``check_well_posed`` passes; a sampled plant is
+    strictly proper, so it always is). None for any other variant (a fractional dead
+    time among them), and for one where either function would raise or a pole and zero
+    nearly cancel: the caller runs the per-variant functions for it (and gets their
+    error).
     """
     result: list[_LoopResult | None] = [None] * len(plants)
-    groups: dict[tuple[int, bool, int], list[int]] = {}
+    groups: dict[tuple[int, int, bool, int], list[int]] = {}
     laws = {}
     for i, (plant, controller) in enumerate(zip(plants, controllers, strict=True)):
-        law = _covered_law(plant, controller)
-        if law is not None:
-            laws[i] = law
-            groups.setdefault((plant.n_states, plant.dt is not None, law[0].shape[0]),
-                              []).append(i)
-    for (_, discrete, _), members in groups.items():
+        covered = _covered_law(plant, controller)
+        if covered is not None:
+            laws[i], steps = covered
+            groups.setdefault((plant.n_states, laws[i][0].shape[0], plant.dt is not None,
+                               steps), []).append(i)
+    for (_, _, discrete, steps), members in groups.items():
         index = np.array(members)
-        for i, pair in zip(members, _group(index, plants, controllers, laws, discrete),
-                           strict=True):
+        loops = _group(index, plants, controllers, laws, (discrete, steps))
+        for i, pair in zip(members, loops, strict=True):
             result[i] = pair
     return result
 
 
 def _covered_law(plant: LinearPlant, controller: Controller
-                 ) -> tuple[np.ndarray, ...] | None:
-    """The controller's (Ac, Bc, Cc, Dc) if the batch covers the variant, else None."""
-    if (plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0 or plant.delay != 0
+                 ) -> tuple[tuple[np.ndarray, ...], int] | None:
+    """The controller's (Ac, Bc, Cc, Dc) and the dead time in whole periods if the batch
+    covers the variant, else None."""
+    if (plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0
             or controller.measures_state or is_periodic(controller)):
         return None
     h = controller.sample_time
-    if plant.dt is not None and not math.isclose(h, plant.dt, rel_tol=1e-9):
-        return None  # discretize raises for it
+    if plant.dt is not None:
+        if not math.isclose(h, plant.dt, rel_tol=1e-9):
+            return None  # discretize raises for it
+        steps = round(plant.delay / plant.dt)
+    else:
+        steps, fraction = split_delay(plant.delay, h)
+        if fraction > 0:
+            return None
     try:
         law = controller.feedback_state_space()
     except (AttributeError, TypeError):  # a law without a linear part: run's error
         return None
     Ac, Bc, Cc, _ = law
-    if Bc.shape[1] != 1 or Cc.shape[0] != 1 or plant.n_states + 1 + Ac.shape[0] > DENSE_ORDER:
+    if (Bc.shape[1] != 1 or Cc.shape[0] != 1
+            or plant.n_states + steps + 1 + Ac.shape[0] > DENSE_ORDER):
         return None
-    return law
+    return law, steps
 
 
 def _group(index: np.ndarray, plants: Sequence[LinearPlant],
            controllers: Sequence[Controller], laws: dict[int, tuple[np.ndarray, ...]],
-           discrete: bool) -> list[_LoopResult | None]:
-    """The variants ``index`` of one structure: plants of one state count, laws of one order."""
+           kind: tuple[bool, int]) -> list[_LoopResult | None]:
+    """The variants ``index`` of one structure: plants of one state count, discrete or
+    not, of one dead time (whole periods), laws of one order (``kind``: discrete, steps)."""
+    discrete = kind[0]
     A = np.stack([plants[i].A for i in index])
     B = np.stack([plants[i].B for i in index])
     C = np.stack([plants[i].C for i in index])
@@ -109,15 +121,15 @@ def _group(index: np.ndarray, plants: Sequence[LinearPlant],
         rows = np.flatnonzero(ok & np.all(keys == key, axis=1))
         for j, pair in zip(keep[rows], _minimal_group(
                 num[rows, key[0]:], key[1], den[rows], key[2], index[keep[rows]], h[keep[rows]],
-                plants, controllers, laws, discrete), strict=True):
+                controllers, laws, kind), strict=True):
             out[j] = pair
     return out
 
 
 def _minimal_group(num: np.ndarray, num_trailing: int, den: np.ndarray, den_trailing: int,
-                   index: np.ndarray, h: np.ndarray, plants: Sequence[LinearPlant],
-                   controllers: Sequence[Controller], laws: dict[int, tuple[np.ndarray, ...]],
-                   discrete: bool) -> list[_LoopResult | None]:
+                   index: np.ndarray, h: np.ndarray, controllers: Sequence[Controller],
+                   laws: dict[int, tuple[np.ndarray, ...]], kind: tuple[bool, int]
+                   ) -> list[_LoopResult | None]:
     """``minimal_plant``'s companion realisation of plants of one zero and pole pattern
     (num without leading zeros), then their loops; None where a pair nearly cancels."""
     out: list[_LoopResult | None] = [None] * index.size
@@ -129,7 +141,7 @@ def _minimal_group(num: np.ndarray, num_trailing: int, den: np.ndarray, den_trai
     new_num = gain[:, None] * poly_many(zeros)[0].real  # [gain] without zeros
     new_den = poly_many(poles)[0].real
     Am, Bm, Cm, Dm = companion_arrays(new_num, new_den)
-    if discrete:
+    if kind[0]:
         Am = Am + np.eye(Am.shape[-1])
     ok &= np.all(np.isfinite(Am), axis=(1, 2)) & np.all(np.isfinite(Cm), axis=(1, 2))
     ok &= np.isfinite(Dm[:, 0, 0])
@@ -138,34 +150,38 @@ def _minimal_group(num: np.ndarray, num_trailing: int, den: np.ndarray, den_trai
         rows = np.flatnonzero(ok & (biproper == flag))
         if rows.size:
             loops = _loops(Am[rows], Bm[rows], Cm[rows], Dm[rows] if flag else None,
-                           index[rows], h[rows], plants, controllers, laws, discrete)
+                           index[rows], h[rows], controllers, laws, kind)
             for j, pair in zip(rows, loops, strict=True):
                 out[j] = pair
     return out
 
 
 def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
-           index: np.ndarray, h: np.ndarray, plants: Sequence[LinearPlant],
-           controllers: Sequence[Controller], laws: dict[int, tuple[np.ndarray, ...]],
-           discrete: bool) -> list[_LoopResult | None]:
+           index: np.ndarray, h: np.ndarray, controllers: Sequence[Controller],
+           laws: dict[int, tuple[np.ndarray, ...]], kind: tuple[bool, int]
+           ) -> list[_LoopResult | None]:
     """The sampled loops of minimal plants (A, B, C, D) stacked: ``discretize``, the
     closed-loop matrix and its eigenvalues, the plant's sampled transfer functions."""
     out: list[_LoopResult | None] = [None] * index.size
+    discrete, steps = kind
     if discrete:
         Phi, Gamma0, finite = A, B, np.ones(index.size, bool)
     else:
         Phi, Gamma0, finite = zoh_many(A, B, h)
-    Ap, Bp, Cp = augmented_matrices(Phi, Gamma0, None, C, D, 0)
+    Ap, Bp, Cp = augmented_matrices(Phi, Gamma0, None, C, D, steps)
     Ac, Bc, Cc, Dc = (np.stack([laws[i][k] for i in index]) for k in range(4))
     with np.errstate(invalid="ignore", over="ignore"):  # the rows out of range are dropped
         matrix = closed_loop_blocks(Ap, Bp, Cp, Ac, Bc, Cc, Dc)
     rows = np.flatnonzero(finite & np.all(np.isfinite(matrix), axis=(1, 2)))
     if not rows.size:
         return out
-    # The sampled plant as transfer_function reads it: (Φ, Γ0, C) or, with a
-    # feedthrough, the register of u[k−1] included.
-    A_tf, B_tf, C_tf = (Phi, Gamma0, C) if D is None else (Ap, Bp, Cp)
-    A_tf, B_tf, C_tf = A_tf[rows], B_tf[rows], C_tf[rows]
+    # The sampled plant as transfer_function reads it, its N whole periods left out:
+    # (Φ, Γ0, C) or, with a feedthrough, the register of u[k−1] included.
+    if D is None:
+        A_tf, B_tf, C_tf = Phi[rows], Gamma0[rows], C[rows]
+    else:
+        A_tf, B_tf, C_tf = augmented_matrices(Phi[rows], Gamma0[rows], None, C[rows],
+                                              D[rows], 0)
     zero = np.zeros(rows.size)
     plain = _transfer_functions(A_tf, B_tf, C_tf, zero)
     shifted = _transfer_functions(A_tf - np.eye(A_tf.shape[-1]), B_tf, C_tf, zero)
@@ -174,7 +190,7 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     plant_lead = np.minimum(_leading_zeros(plain[0]), plain[0].shape[1] - 1)
     shifted_lead = np.minimum(_leading_zeros(shifted[0]), shifted[0].shape[1] - 1)
     valid &= _well_posed(plain[0][np.arange(rows.size), plant_lead], plain[1],
-                         plain[0].shape[1] - plant_lead, law_tfs)
+                         plain[0].shape[1] - plant_lead, law_tfs, steps)
     poles = np.linalg.eigvals(matrix[rows])
     verdicts = _verdicts(poles, h[rows], model_description(discrete, False))
     for k, j in enumerate(rows):
@@ -183,7 +199,7 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
             law, law_shifted = law_tfs[k][:2]
             plant_tf = plain[0][k, plant_lead[k]:], plain[1][k]
             plant_shifted = shifted[0][k, shifted_lead[k]:], shifted[1][k]
-            out[j] = (verdicts[k], LoopModel(plant_tf, law, 0 * step, step,
+            out[j] = (verdicts[k], LoopModel(plant_tf, law, steps * step, step,
                                              (plant_shifted, law_shifted)))
     return out
 
@@ -277,19 +293,20 @@ def _divide_by_x_plus_1(p: np.ndarray) -> np.ndarray:
 
 
 def _well_posed(plant_lead: np.ndarray, plant_den: np.ndarray, plant_num_size: np.ndarray,
-                law_tfs: Sequence[tuple]) -> np.ndarray:
+                law_tfs: Sequence[tuple], steps: int) -> np.ndarray:
     """False where ``check_well_posed`` could raise (1 + L(∞) within twice its tolerance
     of 0) or where ``LoopModel.loop`` would reject the loop or lead with another term.
 
     L(∞) from the leading coefficients, as ``at_infinity`` reads np.convolve's first
-    nonzero term (the law's leading zeros times the plant's give zeros).
+    nonzero term (the law's leading zeros times the plant's give zeros); a dead time of
+    ``steps`` periods raises den's degree by as many (z^N).
     """
     law_lead, law_den0, law_num_size, law_den_size = (
         np.array([entry[k] for entry in law_tfs], float) for k in range(2, 6))
     with np.errstate(all="ignore"):
         lead_num, lead_den = law_lead * plant_lead, law_den0 * plant_den[:, 0]
         num_size = law_num_size + plant_num_size
-        den_size = law_den_size + plant_den.shape[1]
+        den_size = law_den_size + plant_den.shape[1] + steps
         feedthrough = np.where(num_size == den_size, lead_num / lead_den, 0.0)
         zero_law = law_lead == 0
         return (((np.abs(lead_num) > _TINY) | zero_law) & (np.abs(lead_num) < np.inf)

@@ -26,7 +26,8 @@ from ctrlrun.plants.linear import LinearPlant
 from ctrlrun.plants.memo import per_plant
 from ctrlrun.sim.ops import Ops
 
-__all__ = ["DiscretePlant", "augmented_matrices", "discretize", "discretize_many"]
+__all__ = ["DiscretePlant", "augmented_matrices", "discretize", "discretize_many",
+           "split_delay"]
 
 
 @dataclass(frozen=True)
@@ -143,7 +144,7 @@ def discretize(plant: LinearPlant, h: float) -> DiscretePlant:
     n, nu = plant.n_states, plant.n_inputs
     if plant.dt is not None:
         return _discrete(plant, h)
-    N, m = _delay_split(plant.delay, h)
+    N, m = split_delay(plant.delay, h)
     Phi, integral_full = _zoh(plant.A, plant.B, h)
     Gamma1 = None
     if m > 0:
@@ -176,7 +177,7 @@ def discretize_many(plants: Sequence[LinearPlant], h: float | Sequence[float]
     result: list[DiscretePlant | None] = [None] * len(plants)
     groups: dict[tuple[int, int, bool], list[int]] = {}
     for i, (plant, tau) in enumerate(zip(plants, steps, strict=True)):
-        _, m = _delay_split(plant.delay, float(tau))
+        _, m = split_delay(plant.delay, float(tau))
         if plant.dt is not None or m > 0:
             with contextlib.suppress(NumericalRangeError):
                 result[i] = discretize(plant, float(tau))
@@ -199,7 +200,7 @@ def discretize_many(plants: Sequence[LinearPlant], h: float | Sequence[float]
         for j, i in enumerate(members):
             if finite[j]:
                 plant = plants[i]
-                N, _ = _delay_split(plant.delay, float(tau[j]))
+                N, _ = split_delay(plant.delay, float(tau[j]))
                 D = plant.D if np.any(plant.D) else None
                 result[i] = DiscretePlant(Phi[j], Gamma0[j], None,
                                           None if gamma is None else gamma[j], plant.C, D, N,
@@ -207,7 +208,7 @@ def discretize_many(plants: Sequence[LinearPlant], h: float | Sequence[float]
     return result
 
 
-def _delay_split(delay: float, h: float) -> tuple[int, float]:
+def split_delay(delay: float, h: float) -> tuple[int, float]:
     """(N, m): the dead time as N whole samples of ``h`` and a fraction m (s), 0 ≤ m < h."""
     N = math.floor(delay / h + 1e-9)
     m = max(0.0, delay - N * h)

@@ -147,9 +147,17 @@ def test_discrete_and_biproper_plants():
     assert results[0][0].model.startswith("discrete loop")
 
 
-def test_dead_time_is_left_to_the_per_variant_path():
-    loop = _loop({"kind": "transfer_function", "num": [1], "den": [1, 1], "delay": 0.0105})
-    assert batched_sampled_loops([loop[0]], [loop[1]]) == [None]
+def test_dead_time_of_whole_periods_is_covered_a_fraction_is_not():
+    lag = {"kind": "transfer_function", "num": [1], "den": [1, 1]}
+    whole = [_loop({**lag, "delay": delay}, kp=kp, ki=1.0, kd=0.0)
+             for delay, kp in [(0.005, 1.0), (0.012, 2.0), (0.012, 300.0)]]
+    discrete = {"kind": "transfer_function", "num": [0.1], "den": [1, -0.9], "dt": 0.001,
+                "delay": 0.003}
+    results = _assert_as_per_variant([*whole, _loop(discrete, kp=0.5, ki=0.0, kd=0.0)])
+    assert [model.delay for _, model in results] == pytest.approx([0.005, 0.012, 0.012, 0.003])
+    assert [stability.stable for stability, _ in results] == [True, True, False, True]
+    fraction = _loop({**lag, "delay": 0.0105})
+    assert batched_sampled_loops([fraction[0]], [fraction[1]]) == [None]
 
 
 def test_sampled_loops_are_never_ill_posed():
