@@ -133,11 +133,12 @@ def _minimal_group(num: np.ndarray, num_trailing: int, den: np.ndarray, den_trai
     """``minimal_plant``'s companion realisation of plants of one zero and pole pattern
     (num without leading zeros), then their loops; None where a pair nearly cancels."""
     out: list[_LoopResult | None] = [None] * index.size
-    zeros, poles = roots_many(num, num_trailing), roots_many(den, den_trailing)
+    (zeros, zeros_ok), (poles, poles_ok) = (roots_many(num, num_trailing),
+                                            roots_many(den, den_trailing))
     distance = np.abs(zeros[:, :, None] - poles[:, None, :])
     near = distance <= 2 * _CANCEL_TOL * np.maximum(1.0, np.abs(zeros))[:, :, None]
     gain = num[:, 0] / den[:, 0]
-    ok = ~np.any(near, axis=(1, 2)) & (gain != 0) & np.isfinite(gain)
+    ok = ~np.any(near, axis=(1, 2)) & (gain != 0) & np.isfinite(gain) & zeros_ok & poles_ok
     new_num = gain[:, None] * poly_many(zeros)[0].real  # [gain] without zeros
     new_den = poly_many(poles)[0].real
     Am, Bm, Cm, Dm = companion_arrays(new_num, new_den)
@@ -191,7 +192,8 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     shifted_lead = np.minimum(_leading_zeros(shifted[0]), shifted[0].shape[1] - 1)
     valid &= _well_posed(plain[0][np.arange(rows.size), plant_lead], plain[1],
                          plain[0].shape[1] - plant_lead, law_tfs, steps)
-    poles = np.linalg.eigvals(matrix[rows])
+    poles, solved = _eigvals(matrix[rows])
+    valid &= solved
     verdicts = _verdicts(poles, h[rows], model_description(discrete, False))
     for k, j in enumerate(rows):
         if valid[k]:
@@ -320,11 +322,12 @@ def _transfer_functions(A: np.ndarray, B: np.ndarray, C: np.ndarray, d: np.ndarr
     """``LinearPlant.transfer_function`` of stacked SISO (A, B, C, D[0, 0]): num with its
     leading zeros, den, and a mask False where np.poly would give complex coefficients
     (or where they are not finite)."""
-    den, den_real = poly_many(np.linalg.eigvals(A))
-    closed, closed_real = poly_many(np.linalg.eigvals(A - B @ C))
+    (roots, roots_ok), (closed_roots, closed_ok) = _eigvals(A), _eigvals(A - B @ C)
+    den, den_real = poly_many(roots)
+    closed, closed_real = poly_many(closed_roots)
     num = feedthrough_numerator(closed.real, den.real, d[:, None])
     finite = np.all(np.isfinite(num), axis=1) & np.all(np.isfinite(den), axis=1)
-    return num, den.real, den_real & closed_real & finite
+    return num, den.real, den_real & closed_real & finite & roots_ok & closed_ok
 
 
 def poly_many(roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -357,20 +360,38 @@ def poly_many(roots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a, closed
 
 
-def roots_many(p: np.ndarray, trailing: int) -> np.ndarray:
+def roots_many(p: np.ndarray, trailing: int) -> tuple[np.ndarray, np.ndarray]:
     """``np.roots`` of each row of ``p`` (variants, m): no leading zeros, exactly
-    ``trailing`` trailing ones. Companion-matrix eigenvalues, then the zero roots."""
+    ``trailing`` trailing ones. Companion-matrix eigenvalues, then the zero roots; and a
+    mask False where np.roots would raise (a companion matrix not finite)."""
     rows, m = p.shape
     core = p[:, :m - trailing]
     N = core.shape[1]
+    found, ok = np.zeros((rows, 0)), np.ones(rows, bool)
     if N > 1:
         companion = np.zeros((rows, N - 1, N - 1), p.dtype)
         companion[:, 1:, :-1] = np.eye(N - 2)
-        companion[:, 0, :] = -core[:, 1:] / core[:, :1]
-        found = np.linalg.eigvals(companion)
-    else:
-        found = np.zeros((rows, 0))
-    return np.concatenate([found, np.zeros((rows, trailing), found.dtype)], axis=1)
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            companion[:, 0, :] = -core[:, 1:] / core[:, :1]
+        found, ok = _eigvals(companion)
+    return np.concatenate([found, np.zeros((rows, trailing), found.dtype)], axis=1), ok
+
+
+def _eigvals(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.linalg.eigvals`` of each matrix of a stack (LAPACK per matrix, as alone), and
+    a mask False where it would raise (not finite, or no convergence): NaN there."""
+    ok = np.all(np.isfinite(matrices), axis=(-2, -1))
+    safe = np.where(ok[:, None, None], matrices, 0.0)
+    try:
+        return np.linalg.eigvals(safe), ok
+    except np.linalg.LinAlgError:
+        values = np.full(matrices.shape[:-1], np.nan, complex)
+        for k in np.flatnonzero(ok):
+            try:
+                values[k] = np.linalg.eigvals(safe[k])
+            except np.linalg.LinAlgError:
+                ok[k] = False
+        return values, ok
 
 
 def _leading_zeros(p: np.ndarray) -> np.ndarray:

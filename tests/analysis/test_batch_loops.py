@@ -7,6 +7,7 @@ of each variant alone (to 1e-12, same order); for one Monte Carlo variant, pytho
 """
 
 import copy
+import dataclasses
 from pathlib import Path
 
 import control
@@ -180,7 +181,9 @@ def test_poly_and_roots_many_are_numpys_row_by_row():
         assert is_real == np.isrealobj(want)
         np.testing.assert_array_equal(got.real if is_real else got, want)
     polynomials = np.concatenate([rng.standard_normal((50, 4)), np.zeros((50, 2))], axis=1)
-    for row, got in zip(polynomials, roots_many(polynomials, 2), strict=True):
+    roots, finite = roots_many(polynomials, 2)
+    assert np.all(finite)
+    for row, got in zip(polynomials, roots, strict=True):
         np.testing.assert_array_equal(got, np.roots(row))
 
 
@@ -190,8 +193,13 @@ def test_variants_the_per_variant_functions_reject_are_none():
     with pytest.raises(NumericalRangeError):
         closed_loop_stability(*fast)
     sliding = compile_experiment(load(SEED.parent / "smc_seed_sat.yaml"))
-    assert batched_sampled_loops([fast[0], sliding.plant],
-                                 [fast[1], sliding.controller]) == [None, None]
+    plant, controller = _loop()
+    undefined = dataclasses.replace(plant, A=np.array([[0.0, 1.0], [np.nan, 0.0]]))
+    results = batched_sampled_loops([fast[0], sliding.plant, undefined, plant],
+                                    [fast[1], sliding.controller, controller, controller])
+    assert results[:3] == [None, None, None]
+    _assert_as_per_variant([(plant, controller)])  # its neighbours do not spoil it
+    assert results[3][0].poles.tolist() == closed_loop_stability(plant, controller).poles.tolist()
 
 
 def test_a_law_of_zero_gains_is_covered():
