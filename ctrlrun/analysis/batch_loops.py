@@ -5,11 +5,10 @@ pole-zero pairs (np.roots of the plant's num and den), realise the rest in compa
 form, sample it (exact ZOH), form the closed-loop matrix and its eigenvalues and the
 sampled plant's transfer functions (in z and in x = z − 1). Here every step is taken on
 stacks of variants of one structure (state count, controller order, dead time in
-whole periods, feedthrough), with
-the same arithmetic: LAPACK per matrix in ``eigvals`` and ``expm``, and np.poly's
-convolutions written out over the variant axis (its complex products as np.convolve's
-BLAS dot forms them, real and imaginary sums apart), so each variant gets the values
-its own call gives.
+whole periods, feedthrough), with the same arithmetic: LAPACK per matrix in ``eigvals``
+and ``expm``, and np.poly's convolutions written out over the variant axis (its complex
+products as np.convolve's BLAS dot forms them, real and imaginary sums apart), so each
+variant gets the values its own call gives.
 """
 
 from __future__ import annotations
