@@ -8,7 +8,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ctrlrun.analysis.stepinfo import control_effort, error_integrals, step_info
+from ctrlrun.analysis.stepinfo import (
+    _SETTLING_THRESHOLD,
+    control_effort,
+    error_integrals,
+    step_info,
+)
 from ctrlrun.spec import signals as signal_spec
 
 __all__ = ["ResponseMetrics", "output_metrics", "response_metrics", "setpoint_step_window",
@@ -17,7 +22,12 @@ __all__ = ["ResponseMetrics", "output_metrics", "response_metrics", "setpoint_st
 _STEP_METRICS = ("rise_time", "settling_time", "overshoot_percent", "undershoot_percent",
                  "peak", "peak_time")
 _FINAL_METRICS = ("steady_state_value", "steady_state_error")
+_INTEGRAL_METRICS = ("iae", "ise", "itae")
 _CONTROL_METRICS = ("max_abs_control", "control_energy")
+_UNSTABLE_NOTE = ("the closed loop is unstable, so the response diverges: step metrics "
+                  "and the steady-state value and error are undefined (the error and "
+                  "effort integrals cover the run as simulated)")
+_NO_STEP_NOTE = "the reference has no step: rise, settling, overshoot and peak are undefined"
 
 
 @dataclass(frozen=True)
@@ -36,7 +46,7 @@ def response_metrics(
     u: np.ndarray | None,
     *,
     step_window: tuple[float, float] | None,
-    settling_threshold: float = 0.02,
+    settling_threshold: float = _SETTLING_THRESHOLD,
     closed_loop_stable: bool | None = None,
     y_before_sample: np.ndarray | None = None,
 ) -> ResponseMetrics:
@@ -78,34 +88,21 @@ def response_metrics(
     notes: list[str] = []
     values: dict[str, float | None] = dict.fromkeys((*_STEP_METRICS, *_FINAL_METRICS))
     band = None
-    start, last = float(t[0]), t.size - 1
-    late = step_window is not None and step_window[0] >= t[-1] - 1e-9 * max(1.0, abs(t[-1]))
+    start = _integral_start(t, step_window)
+    late = _late(t, step_window)
     if late:
-        start = step_window[0]
-        notes.append(f"the reference step at {start:g} s comes at or after the end of the run "
-                     f"({t[-1]:g} s): rise, settling, overshoot, peak and the error integrals "
-                     "are undefined")
+        notes.append(_late_note(start, float(t[-1])))
     elif closed_loop_stable is False:
-        notes.append("the closed loop is unstable, so the response diverges: step metrics "
-                     "and the steady-state value and error are undefined (the error and "
-                     "effort integrals cover the run as simulated)")
-        if step_window is not None:
-            start = step_window[0]
+        notes.append(_UNSTABLE_NOTE)
     elif step_window is None:
-        notes.append("the reference has no step: rise, settling, overshoot and peak are "
-                     "undefined")
-        values.update(steady_state_value=_finite(y[last]),
-                      steady_state_error=_finite(r[last] - y[last]))
+        notes.append(_NO_STEP_NOTE)
+        values.update(steady_state_value=_finite(y[-1]),
+                      steady_state_error=_finite(r[-1] - y[-1]))
     else:
-        start, end = step_window
-        eps = 1e-9 * max(1.0, abs(end))
-        inside = (t >= start - eps) & ((t < end - eps) if end < t[-1] else (t <= end + eps))
-        last = int(np.flatnonzero(inside)[-1])
-        if end < t[-1]:
-            notes.append(f"step metrics measured on [{start:g}, {end:g}) s, up to the next "
-                         "reference change or disturbance")
+        first, last = _window_span(t, step_window)
+        notes.extend(_window_notes(t, step_window))
         initial = None if y_before_sample is None else float(np.interp(start, t, y_before_sample))
-        info = step_info(t[inside], y[inside], t_start=start, y_initial=initial,
+        info = step_info(t[first:last + 1], y[first:last + 1], t_start=start, y_initial=initial,
                          settling_threshold=settling_threshold)
         if info.peak is not None and not info.converged:
             notes.append(_not_converged_note(float(t[last]), settling_threshold))
@@ -118,12 +115,48 @@ def response_metrics(
             step = abs(info.steady_state_value - info.initial_value)
             band = (info.steady_state_value, settling_threshold * step) if step > 0 else None
     integrals = (math.nan,) * 3 if late else error_integrals(t, r - y, t_start=start)
-    values.update({name: _finite(value) for name, value in zip(("iae", "ise", "itae"),
+    values.update({name: _finite(value) for name, value in zip(_INTEGRAL_METRICS,
                                                                 integrals, strict=True)})
     if u is not None:
         values.update({name: _finite(value) for name, value in zip(
             _CONTROL_METRICS, control_effort(t, u), strict=True)})
     return ResponseMetrics(values, band, tuple(notes))
+
+
+def _integral_start(t: np.ndarray, step_window: tuple[float, float] | None) -> float:
+    """Where the error integrals start, s: the setpoint step, else the first sample."""
+    return float(t[0]) if step_window is None else step_window[0]
+
+
+def _late(t: np.ndarray, step_window: tuple[float, float] | None) -> bool:
+    """True when the setpoint step comes at or after the last sample."""
+    return step_window is not None and step_window[0] >= t[-1] - 1e-9 * max(1.0, abs(t[-1]))
+
+
+def _window_span(t: np.ndarray, step_window: tuple[float, float]) -> tuple[int, int]:
+    """First and last sample index of the step window [start, end) (end included when it
+    is the end of the run), to 1e-9 relative of the end time."""
+    start, end = step_window
+    eps = 1e-9 * max(1.0, abs(end))
+    inside = np.flatnonzero((t >= start - eps)
+                            & ((t < end - eps) if end < t[-1] else (t <= end + eps)))
+    return int(inside[0]), int(inside[-1])
+
+
+def _window_notes(t: np.ndarray, step_window: tuple[float, float]) -> list[str]:
+    """The note that the step metrics stop at the next event, when they do."""
+    start, end = step_window
+    if end < t[-1]:
+        return [f"step metrics measured on [{start:g}, {end:g}) s, up to the next "
+                "reference change or disturbance"]
+    return []
+
+
+def _late_note(start: float, t_end: float) -> str:
+    """Why a step at or after the last sample leaves the step metrics undefined."""
+    return (f"the reference step at {start:g} s comes at or after the end of the run "
+            f"({t_end:g} s): rise, settling, overshoot, peak and the error integrals "
+            "are undefined")
 
 
 def _not_converged_note(t_end: float, settling_threshold: float) -> str:

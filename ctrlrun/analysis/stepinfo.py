@@ -20,6 +20,9 @@ __all__ = ["StepInfo", "control_effort", "error_integrals", "step_info"]
 _NO_STEP_RTOL = 1e-9
 # A sample outside the band in this last fraction of the window means "did not settle".
 _UNSETTLED_TAIL = 0.1
+# MATLAB stepinfo's defaults: the 10-90 % rise and the ±2 % settling band.
+_RISE_LIMITS = (0.1, 0.9)
+_SETTLING_THRESHOLD = 0.02
 
 
 @dataclass(frozen=True)
@@ -71,8 +74,8 @@ def step_info(
     t_start: float | None = None,
     y_initial: float | None = None,
     y_final: float | None = None,
-    rise_limits: tuple[float, float] = (0.1, 0.9),
-    settling_threshold: float = 0.02,
+    rise_limits: tuple[float, float] = _RISE_LIMITS,
+    settling_threshold: float = _SETTLING_THRESHOLD,
 ) -> StepInfo:
     """Measure rise, settling, overshoot and peak of a step response.
 
@@ -174,13 +177,13 @@ def step_info(
     t_high = _first_crossing(tw, yw, y_i + high * delta, sign)
     rise_time = None
     if t_low is None or t_high is None:
-        notes.append(f"never reached {100 * high:g} % of the step: rise_time undefined")
+        notes.append(_never_reached_note(high))
     else:
         rise_time = t_high - t_low
 
     band = settling_threshold * abs(delta)
     outside = np.flatnonzero(np.abs(yw - y_f) > band)
-    tail_start = tw[0] + (1.0 - _UNSETTLED_TAIL) * (tw[-1] - tw[0])
+    tail_start = _tail_start(tw)
     settling_time: float | None
     converged = outside.size == 0 or tw[outside[-1]] < tail_start
     if outside.size == 0:
@@ -248,12 +251,8 @@ def error_integrals(
     if t_start > tw[0]:  # else every sample counts: no copy
         keep = tw >= t_start
         tw, e_arr = tw[keep], e_arr[keep]
-    abs_e, steps = np.abs(e_arr), np.diff(tw)
-    return (
-        _trapezoid(steps, abs_e),
-        _trapezoid(steps, abs_e**2),
-        _trapezoid(steps, (tw - t_start) * abs_e),
-    )
+    iae, ise, itae = _error_integrals(np.diff(tw), tw - t_start, e_arr)
+    return float(iae), float(ise), float(itae)
 
 
 def control_effort(t: ArrayLike, u: ArrayLike) -> tuple[float, float]:
@@ -280,7 +279,34 @@ def control_effort(t: ArrayLike, u: ArrayLike) -> tuple[float, float]:
         finite times.
     """
     t_arr, u_arr = sampled_signal(t, u, "u")
-    return float(np.max(np.abs(u_arr))), _trapezoid(np.diff(t_arr), u_arr**2)
+    peak, energy = _control_effort(np.diff(t_arr), u_arr)
+    return float(peak), float(energy)
+
+
+def _error_integrals(steps: np.ndarray, elapsed: np.ndarray, e: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """IAE, ISE and ITAE of ``e`` (samples on its last axis, one row per signal) on a grid
+    of time ``steps``, ``elapsed`` the time since the start at each sample, s."""
+    abs_e = np.abs(e)
+    return (_trapezoid(steps, abs_e), _trapezoid(steps, abs_e**2),
+            _trapezoid(steps, elapsed * abs_e))
+
+
+def _control_effort(steps: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest |u| and ∫u² dt of ``u`` (samples on its last axis) on a grid of ``steps``."""
+    return np.max(np.abs(u), axis=-1), _trapezoid(steps, u**2)
+
+
+def _never_reached_note(high: float) -> str:
+    """Why the rise time is undefined: the upper rise level (fraction of the step) is
+    never reached."""
+    return f"never reached {100 * high:g} % of the step: rise_time undefined"
+
+
+def _tail_start(tw: np.ndarray) -> float:
+    """Start of the window's last 10 %, s: a sample outside the band after it means the
+    response did not settle."""
+    return tw[0] + (1.0 - _UNSETTLED_TAIL) * (tw[-1] - tw[0])
 
 
 def _first_crossing(t: np.ndarray, y: np.ndarray, level: float, sign: float) -> float | None:
@@ -291,10 +317,16 @@ def _first_crossing(t: np.ndarray, y: np.ndarray, level: float, sign: float) -> 
     k = int(reached[0])
     if k == 0:
         return float(t[0])
-    return float(t[k - 1] + (level - y[k - 1]) * (t[k] - t[k - 1]) / (y[k] - y[k - 1]))
+    return float(_interpolated_crossing(t[k - 1], t[k], y[k - 1], y[k], level))
 
 
-def _trapezoid(steps: np.ndarray, f: np.ndarray) -> float:
-    """Trapezoidal integral of f over the grid of time ``steps`` (np.diff of its times);
-    0 below two samples."""
-    return float(np.sum(steps * (f[1:] + f[:-1]) / 2.0))
+def _interpolated_crossing(t_before: ArrayLike, t_after: ArrayLike, y_before: ArrayLike,
+                           y_after: ArrayLike, level: ArrayLike) -> ArrayLike:
+    """Time y reaches ``level`` on the line through two samples, s (elementwise)."""
+    return t_before + (level - y_before) * (t_after - t_before) / (y_after - y_before)
+
+
+def _trapezoid(steps: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Trapezoidal integral of f (samples on its last axis) over the grid of time
+    ``steps`` (np.diff of its times); 0 below two samples."""
+    return np.sum(steps * (f[..., 1:] + f[..., :-1]) / 2.0, axis=-1)
