@@ -224,11 +224,16 @@ def tracking_errors(r: np.ndarray, y: np.ndarray, reference: Sequence[object]
     n_outputs = y.shape[0]
     values: dict[str, float | None] = {}
     for k in range(n_outputs):
-        error = (r[k] if k < r.shape[0] else 0.0) - y[k]
+        rms, largest = _tracking_pair((r[k] if k < r.shape[0] else 0.0) - y[k])
         prefix = f"y{k + 1}." if n_outputs > 1 else ""
-        values[prefix + "tracking_error_rms"] = _finite(np.sqrt(np.mean(error**2)))
-        values[prefix + "tracking_error_max"] = _finite(np.max(np.abs(error)))
+        values[prefix + "tracking_error_rms"] = _finite(rms)
+        values[prefix + "tracking_error_max"] = _finite(largest)
     return values
+
+
+def _tracking_pair(error: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """RMS and largest |e| of ``error`` over its last axis (the samples)."""
+    return np.sqrt(np.mean(error**2, axis=-1)), np.max(np.abs(error), axis=-1)
 
 
 def setpoint_step_window(reference: Sequence[object], disturbances: Sequence[object],

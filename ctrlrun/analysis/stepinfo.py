@@ -183,9 +183,8 @@ def step_info(
 
     band = settling_threshold * abs(delta)
     outside = np.flatnonzero(np.abs(yw - y_f) > band)
-    tail_start = _tail_start(tw)
     settling_time: float | None
-    converged = outside.size == 0 or tw[outside[-1]] < tail_start
+    converged = outside.size == 0 or bool(_settled_before_tail(tw[outside[-1]], tw))
     if outside.size == 0:
         settling_time = 0.0
     elif not converged:
@@ -303,10 +302,10 @@ def _never_reached_note(high: float) -> str:
     return f"never reached {100 * high:g} % of the step: rise_time undefined"
 
 
-def _tail_start(tw: np.ndarray) -> float:
-    """Start of the window's last 10 %, s: a sample outside the band after it means the
-    response did not settle."""
-    return tw[0] + (1.0 - _UNSETTLED_TAIL) * (tw[-1] - tw[0])
+def _settled_before_tail(t_last_outside: ArrayLike, tw: np.ndarray) -> ArrayLike:
+    """True where the last sample outside the band (at ``t_last_outside``, s) comes before
+    the window's last 10 %: the response settled (elementwise)."""
+    return t_last_outside < tw[0] + (1.0 - _UNSETTLED_TAIL) * (tw[-1] - tw[0])
 
 
 def _first_crossing(t: np.ndarray, y: np.ndarray, level: float, sign: float) -> float | None:
@@ -329,4 +328,8 @@ def _interpolated_crossing(t_before: ArrayLike, t_after: ArrayLike, y_before: Ar
 def _trapezoid(steps: np.ndarray, f: np.ndarray) -> np.ndarray:
     """Trapezoidal integral of f (samples on its last axis) over the grid of time
     ``steps`` (np.diff of its times); 0 below two samples."""
-    return np.sum(steps * (f[..., 1:] + f[..., :-1]) / 2.0, axis=-1)
+    # In place: one temporary (steps·(f[k+1] + f[k]) / 2, the same operations in order).
+    total = f[..., 1:] + f[..., :-1]
+    total *= steps
+    total /= 2.0
+    return np.sum(total, axis=-1)
