@@ -48,8 +48,7 @@ from ctrlrun.spec import signals as signal_spec
 
 __all__ = ["batched_output_metrics"]
 
-# Samples per pass of the integrals (a few variants' rows): their temporaries stay in the
-# cache (measured: 4 rows of 5001 samples take half the time of 1 or of 8).
+# Samples per pass of the integrals (a few variants' rows): the scratch stays in the cache.
 _CHUNK_SAMPLES = 20_000
 # Samples per block of the extremes scan of the step window.
 _BLOCK = 32
@@ -292,19 +291,22 @@ def _value_at(t: np.ndarray, rows: np.ndarray, t0: float) -> np.ndarray:
 
 
 def _integrals_and_effort(t: np.ndarray, r: np.ndarray, y: np.ndarray, u: np.ndarray,
-                          start: float) -> tuple[list[list[float | None]],
-                                                 list[list[float | None]]]:
+                          start: float) -> tuple[list, list]:
     """Each row's IAE, ISE, ITAE from ``start`` and its max |u| and control energy,
     ``_finite`` each, a few rows at a time."""
     j = int(np.flatnonzero(t >= start)[0]) if start > t[0] else 0
     steps, elapsed, all_steps = np.diff(t[j:]), t[j:] - start, np.diff(t)
-    integrals, effort = [], []
-    rows = max(1, _CHUNK_SAMPLES // t.size)
-    for c in range(0, y.shape[0], rows):
-        error = r[c:c + rows, j:] - y[c:c + rows, j:]
-        integrals.append(np.stack(_error_integrals(steps, elapsed, error), axis=1))
-        effort.append(np.stack(_control_effort(all_steps, u[c:c + rows]), axis=1))
-    return _finite_rows(np.concatenate(integrals)), _finite_rows(np.concatenate(effort))
+    n, rows = y.shape[0], max(1, _CHUNK_SAMPLES // t.size)
+    iae_ise_itae, effort = np.empty((3, n)), np.empty((2, n))
+    error, error_work = np.empty((rows, t.size - j)), np.empty((2, 3, rows, t.size - j))
+    effort_work = np.empty((2, rows, t.size))
+    for c in range(0, n, rows):
+        k = min(rows, n - c)
+        np.subtract(r[c:c + k, j:], y[c:c + k, j:], out=error[:k])
+        iae_ise_itae[:, c:c + k] = _error_integrals(steps, elapsed, error[:k],
+                                                    error_work[:, :, :k])
+        effort[:, c:c + k] = _control_effort(all_steps, u[c:c + k], effort_work[:, :k])
+    return _finite_list(iae_ise_itae.T), _finite_list(effort.T)
 
 
 def _tracking(r: np.ndarray, y: np.ndarray, reference: Sequence[object]
@@ -315,11 +317,6 @@ def _tracking(r: np.ndarray, y: np.ndarray, reference: Sequence[object]
     rms, largest = _tracking_pair(r - y)
     return [{"tracking_error_rms": a, "tracking_error_max": b}
             for a, b in zip(_finite_list(rms), _finite_list(largest), strict=True)]
-
-
-def _finite_rows(values: np.ndarray) -> list[list[float | None]]:
-    """``response._finite`` of every entry, row by row."""
-    return _finite_list(values)
 
 
 def _finite_list(values: np.ndarray) -> list:

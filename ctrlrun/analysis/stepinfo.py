@@ -282,18 +282,31 @@ def control_effort(t: ArrayLike, u: ArrayLike) -> tuple[float, float]:
     return float(peak), float(energy)
 
 
-def _error_integrals(steps: np.ndarray, elapsed: np.ndarray, e: np.ndarray
+def _error_integrals(steps: np.ndarray, elapsed: np.ndarray, e: np.ndarray,
+                     work: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """IAE, ISE and ITAE of ``e`` (samples on its last axis, one row per signal) on a grid
-    of time ``steps``, ``elapsed`` the time since the start at each sample, s."""
-    abs_e = np.abs(e)
-    return (_trapezoid(steps, abs_e), _trapezoid(steps, abs_e**2),
-            _trapezoid(steps, elapsed * abs_e))
+    of time ``steps``, ``elapsed`` the time since the start at each sample, s.
+
+    ``work``: scratch of shape (2, 3, *e.shape) to reuse across calls (a batch, chunk by
+    chunk: fresh temporaries of that size cost more in page faults than the arithmetic).
+    """
+    work = np.empty((2, 3, *np.shape(e))) if work is None else work
+    integrands = work[0]
+    abs_e = np.abs(e, out=integrands[0])
+    np.multiply(abs_e, abs_e, out=integrands[1])
+    np.multiply(elapsed, abs_e, out=integrands[2])
+    iae, ise, itae = _trapezoid(steps, integrands, out=work[1][..., :-1])
+    return iae, ise, itae
 
 
-def _control_effort(steps: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Largest |u| and ∫u² dt of ``u`` (samples on its last axis) on a grid of ``steps``."""
-    return np.max(np.abs(u), axis=-1), _trapezoid(steps, u**2)
+def _control_effort(steps: np.ndarray, u: np.ndarray, work: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Largest |u| and ∫u² dt of ``u`` (samples on its last axis) on a grid of ``steps``;
+    ``work``: scratch of shape (2, *u.shape) to reuse."""
+    work = np.empty((2, *np.shape(u))) if work is None else work
+    largest = np.maximum(np.max(u, axis=-1), -np.min(u, axis=-1))  # max |u|, no |u| copy
+    return largest, _trapezoid(steps, np.multiply(u, u, out=work[0]), out=work[1][..., :-1])
 
 
 def _never_reached_note(high: float) -> str:
@@ -325,11 +338,14 @@ def _interpolated_crossing(t_before: ArrayLike, t_after: ArrayLike, y_before: Ar
     return t_before + (level - y_before) * (t_after - t_before) / (y_after - y_before)
 
 
-def _trapezoid(steps: np.ndarray, f: np.ndarray) -> np.ndarray:
+def _trapezoid(steps: np.ndarray, f: np.ndarray, out: np.ndarray | None = None
+               ) -> np.ndarray:
     """Trapezoidal integral of f (samples on its last axis) over the grid of time
-    ``steps`` (np.diff of its times); 0 below two samples."""
-    # In place: one temporary (steps·(f[k+1] + f[k]) / 2, the same operations in order).
-    total = f[..., 1:] + f[..., :-1]
+    ``steps`` (np.diff of its times); 0 below two samples. ``out``: scratch for the
+    terms, f's shape less one sample."""
+    # In place, one temporary: steps·(f[k+1] + f[k]) / 2 in that order; the halving as
+    # · 0.5 (the same correctly rounded x/2, a multiply being several times cheaper).
+    total = np.add(f[..., 1:], f[..., :-1], out=out)
     total *= steps
-    total /= 2.0
+    total *= 0.5
     return np.sum(total, axis=-1)
