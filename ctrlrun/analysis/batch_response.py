@@ -51,7 +51,7 @@ __all__ = ["batched_output_metrics"]
 # Samples per pass of the integrals (a few variants' rows): the scratch stays in the cache.
 _CHUNK_SAMPLES = 20_000
 # Samples per block of the extremes scan of the step window.
-_BLOCK = 32
+_BLOCK = 64
 
 # One variant's step and final-value metrics, settling band and notes; None: per variant.
 _StepPart = tuple[dict[str, float | None], tuple[float, float] | None, list[str]] | None
@@ -93,8 +93,14 @@ def batched_output_metrics(
     """
     t = sampled_signal(t, t, "t")[0]
     y, u = np.asarray(y, dtype=float), np.asarray(u, dtype=float)
-    rows = np.broadcast_to(np.asarray(r, dtype=float), y.shape)
     stable = list(closed_loop_stable)
+    if (y.shape != (len(stable), t.size) or u.shape != y.shape
+            or (y_before_sample is not None and np.shape(y_before_sample) != y.shape)):
+        raise ValueError(
+            f"y, u, y_before_sample: expected (variants, samples) = ({len(stable)}, {t.size}) "
+            f"(one closed_loop_stable per variant), got {y.shape}, {u.shape} and "
+            f"{None if y_before_sample is None else np.shape(y_before_sample)}")
+    rows = np.broadcast_to(np.asarray(r, dtype=float), y.shape)
     window = setpoint_step_window(reference, disturbances, float(t[-1]))
 
     def alone(i: int) -> ResponseMetrics:
@@ -103,7 +109,7 @@ def batched_output_metrics(
                               y_before_sample=None if y_before_sample is None
                               else y_before_sample[i][None])
 
-    if _late(t, window):  # no step metrics nor integrals: nothing to batch
+    if _late(t, window) or not stable:  # no step metrics nor integrals: nothing to batch
         return [alone(i) for i in range(y.shape[0])]
     with np.errstate(all="ignore"):  # a diverging row gives inf: it is reported as None
         parts = _step_parts(t, rows, y, y_before_sample, window, stable)

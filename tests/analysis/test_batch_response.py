@@ -165,3 +165,11 @@ def test_batched_output_metrics_window_to_the_end_without_y_before_sample():
     # No disturbance: the window runs to the last sample (included); y_initial is y[0].
     y = np.stack([_second_order(z, 6.0) for z in (0.2, 0.5, 0.95)])
     _assert_as_output_metrics(T, np.ones_like(T), y, -y, STEP, [], [True, True, None])
+
+
+def test_batched_output_metrics_refuses_mismatched_shapes():
+    y = np.stack([_second_order(0.5, 4.0)] * 2)
+    with pytest.raises(ValueError, match=r"expected \(variants, samples\) = \(3, 5001\)"):
+        batched_output_metrics(T, np.ones_like(T), y, y, STEP, [], closed_loop_stable=[True] * 3)
+    assert batched_output_metrics(T, np.ones_like(T), y[:0], y[:0], STEP, LOAD,
+                                  closed_loop_stable=[]) == []
