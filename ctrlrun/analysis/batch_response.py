@@ -5,8 +5,9 @@ the same floating-point operations on the same values), with the step metrics, e
 integrals and control effort taken as array operations over (variants, samples). Step
 metrics scan the window once per row for the extremes of blocks of samples; a crossing
 or the last exit from the settling band is then looked for in one block per row. A run
-on a rare branch (a window with non-finite samples, no step in the response, a crossing
-the two samples around the last exit do not hold) is handed to ``output_metrics``.
+on a rare branch (a window with non-finite samples, a step at or after the last sample,
+a crossing back into the band the two samples around the last exit do not hold) is
+handed to ``output_metrics``.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from ctrlrun.analysis.response import (
     setpoint_step_window,
 )
 from ctrlrun.analysis.series import sampled_signal
+from ctrlrun.analysis.stepinfo import _NO_STEP_NOTE as _FLAT_NOTE
 from ctrlrun.analysis.stepinfo import (
     _NO_STEP_RTOL,
     _RISE_LIMITS,
@@ -167,8 +169,8 @@ def _window_parts(t: np.ndarray, r: np.ndarray, y: np.ndarray, y_before: np.ndar
     delta = y_final - y_initial
     scale = np.maximum(np.maximum(np.abs(y_initial), np.abs(y_final)),
                        np.maximum(y_max, -y_min))
-    covered = (np.isfinite(y_max) & np.isfinite(y_min) & np.isfinite(y_initial)
-               & (np.abs(delta) > _NO_STEP_RTOL * scale))
+    covered = np.isfinite(y_max) & np.isfinite(y_min) & np.isfinite(y_initial)
+    moved = np.abs(delta) > _NO_STEP_RTOL * scale  # else step_info's "no step"
     rising = delta > 0
     low, high = _RISE_LIMITS
     t_low = _first_crossing(tw, yw, block_max, block_min, y_initial + low * delta, rising)
@@ -187,7 +189,7 @@ def _window_parts(t: np.ndarray, r: np.ndarray, y: np.ndarray, y_before: np.ndar
     converged = ~ever_outside | _settled_before_tail(tw[k], tw)
     settling_time, exit_found = _settling_time(tw, yw, k, y_final, band)
     settling_time = np.where(ever_outside, settling_time - t0, 0.0)
-    covered &= ~(ever_outside & converged) | exit_found
+    covered &= ~(moved & ever_outside & converged) | exit_found
 
     sign = np.where(rising, 1.0, -1.0)
     overshoot_extreme = np.where(rising, y_max - y_final, y_final - y_min)
@@ -203,15 +205,20 @@ def _window_parts(t: np.ndarray, r: np.ndarray, y: np.ndarray, y_before: np.ndar
     window_notes = _window_notes(t, window)
     not_converged = _not_converged_note(float(t[last]), threshold)
     never_reached = _never_reached_note(high)
-    columns_of = zip(covered.tolist(), converged.tolist(), rise_time.tolist(),
+    columns_of = zip(covered.tolist(), moved.tolist(), converged.tolist(), rise_time.tolist(),
                      settling_time.tolist(), overshoot.tolist(), undershoot.tolist(),
                      peak.tolist(), peak_time.tolist(), y_final.tolist(), band.tolist(),
                      _finite_list(y_final), _finite_list(final_error), strict=True)
     parts: list[_StepPart] = []
-    for (ok, settled, rise, settling, over, under, peak_i, peak_t, final, width,
+    for (ok, step, settled, rise, settling, over, under, peak_i, peak_t, final, width,
          final_value, error) in columns_of:
         if not ok:
             parts.append(None)
+        elif not step:  # step metrics None, the final value kept, a band if Δ ≠ 0
+            values = dict.fromkeys((*_STEP_METRICS, *_FINAL_METRICS))
+            values.update(steady_state_value=final_value, steady_state_error=error)
+            parts.append((values, (final, width) if width > 0 else None,
+                          [*window_notes, _FLAT_NOTE]))
         elif not settled:
             values = dict.fromkeys((*_STEP_METRICS, *_FINAL_METRICS))
             values.update(peak=peak_i, peak_time=peak_t)

@@ -23,6 +23,8 @@ _UNSETTLED_TAIL = 0.1
 # MATLAB stepinfo's defaults: the 10-90 % rise and the ±2 % settling band.
 _RISE_LIMITS = (0.1, 0.9)
 _SETTLING_THRESHOLD = 0.02
+_NO_STEP_NOTE = ("no step (|y_final - y_initial| ~ 0): rise, settling, overshoot, "
+                 "undershoot and peak undefined")
 
 
 @dataclass(frozen=True)
@@ -166,10 +168,7 @@ def step_info(
     delta = y_f - y_i
     scale = max(abs(y_i), abs(y_f), float(np.max(np.abs(yw))))
     if abs(delta) <= _NO_STEP_RTOL * scale:
-        return undefined(
-            "no step (|y_final - y_initial| ~ 0): rise, settling, overshoot, "
-            "undershoot and peak undefined"
-        )
+        return undefined(_NO_STEP_NOTE)
 
     notes: list[str] = []
     sign = float(np.sign(delta))

@@ -98,25 +98,30 @@ def test_batched_output_metrics_second_order_overshoot_and_peak_time_match_close
 def test_batched_output_metrics_mixed_branches_each_as_alone():
     # One batch holding every branch: settled, unstable verdict, no verdict, a window
     # that has not converged by the load step, undershoot (a non-minimum-phase dip), a
-    # constant response (no step: per variant), non-finite samples (per variant), a
-    # response falling to its final value (negative step direction), ramps whose samples
-    # hit the 10 % and 90 % levels exactly and whose peak is a plateau (first sample).
+    # constant response and one drifting by 4e-12 (step_info's "no step", the second
+    # with a settling band), non-finite samples (per variant), a response falling to its
+    # final value (negative step direction), ramps whose samples hit the 10 % and 90 %
+    # levels exactly and whose peak is a plateau (its first sample).
     rng = np.random.default_rng(1)
     rows = [_second_order(z, w) for z, w in rng.uniform([0.3, 3.0], [0.9, 8.0], (6, 2))]
     rows += [_second_order(0.05, 1.0),                               # not converged at 4 s
              _second_order(0.7, 4.0) - 0.8 * T * np.exp(-5.0 * T),  # undershoot
              np.full_like(T, 0.25),                                  # constant
+             1.0 + 1e-12 * T,                                        # drifts: no step
              np.where(T > 2.0, np.inf, _second_order(0.5, 4.0)),     # diverged in the window
              1.0 - 2.0 * _second_order(0.6, 5.0),                    # falls from 1 to −1
              np.minimum(np.arange(T.size), 1000) / 1000,             # samples on the levels
              np.minimum(np.arange(T.size), 500) / -500]              # and flat at its peak
     y = np.stack(rows)
     u = rng.normal(size=y.shape)
-    stable = [True, False, None, True, None, True, True, True, None, None, True, True, None]
+    stable = [True, False, None, True, None, True, True, True, True, None, None, True, True,
+              None]
     batched = _assert_as_output_metrics(T, np.ones_like(T), y, u, STEP, LOAD, stable)
     assert batched[1].values["peak"] is None and batched[1].values["iae"] is not None
     assert batched[6].values["settling_time"] is None and batched[6].values["peak"] is not None
     assert batched[7].values["undershoot_percent"] > 0
+    assert batched[8].settling_band is None and batched[9].settling_band is not None
+    assert batched[9].values["rise_time"] is None and batched[9].values["steady_state_value"]
 
 
 def test_batched_output_metrics_biproper_jump_reads_y_before_sample():
