@@ -40,9 +40,10 @@ from ctrlrun.analysis.stepinfo import (
     _NO_STEP_RTOL,
     _RISE_LIMITS,
     _SETTLING_THRESHOLD,
-    _control_effort,
+    _control_energy,
     _error_integrals,
     _interpolated_crossing,
+    _largest_magnitude,
     _never_reached_note,
     _settled_before_tail,
 )
@@ -318,7 +319,8 @@ def _integrals_and_effort(t: np.ndarray, r: np.ndarray, y: np.ndarray, u: np.nda
         np.subtract(r[c:c + k, j:], y[c:c + k, j:], out=error[:k])
         iae_ise_itae[:, c:c + k] = _error_integrals(steps, elapsed, error[:k],
                                                     error_work[:, :, :k])
-        effort[:, c:c + k] = _control_effort(all_steps, u[c:c + k], effort_work[:, :k])
+        effort[1, c:c + k] = _control_energy(all_steps, u[c:c + k], effort_work[:, :k])
+    effort[0] = _largest_magnitude(u)  # one pass over all rows: a reduction needs no scratch
     return _finite_list(iae_ise_itae.T), _finite_list(effort.T)
 
 

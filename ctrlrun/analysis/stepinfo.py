@@ -303,9 +303,19 @@ def _control_effort(steps: np.ndarray, u: np.ndarray, work: np.ndarray | None = 
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Largest |u| and ∫u² dt of ``u`` (samples on its last axis) on a grid of ``steps``;
     ``work``: scratch of shape (2, *u.shape) to reuse."""
+    return _largest_magnitude(u), _control_energy(steps, u, work)
+
+
+def _largest_magnitude(u: np.ndarray) -> np.ndarray:
+    """max |u| over the last axis, from max and min (no |u| copy; NaN propagates)."""
+    return np.maximum(np.max(u, axis=-1), -np.min(u, axis=-1))
+
+
+def _control_energy(steps: np.ndarray, u: np.ndarray, work: np.ndarray | None = None
+                    ) -> np.ndarray:
+    """∫u² dt over the last axis by the trapezoidal rule; ``work`` as ``_control_effort``."""
     work = np.empty((2, *np.shape(u))) if work is None else work
-    largest = np.maximum(np.max(u, axis=-1), -np.min(u, axis=-1))  # max |u|, no |u| copy
-    return largest, _trapezoid(steps, np.multiply(u, u, out=work[0]), out=work[1][..., :-1])
+    return _trapezoid(steps, np.multiply(u, u, out=work[0]), out=work[1][..., :-1])
 
 
 def _never_reached_note(high: float) -> str:
