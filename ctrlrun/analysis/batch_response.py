@@ -206,30 +206,30 @@ def _window_parts(t: np.ndarray, r: np.ndarray, y: np.ndarray, y_before: np.ndar
     window_notes = _window_notes(t, window)
     not_converged = _not_converged_note(float(t[last]), threshold)
     never_reached = _never_reached_note(high)
-    columns_of = zip(covered.tolist(), moved.tolist(), converged.tolist(), rise_time.tolist(),
-                     settling_time.tolist(), overshoot.tolist(), undershoot.tolist(),
-                     peak.tolist(), peak_time.tolist(), y_final.tolist(), band.tolist(),
+    columns_of = zip(covered.tolist(), moved.tolist(), (delta != 0).tolist(),
+                     converged.tolist(), rise_time.tolist(), settling_time.tolist(),
+                     overshoot.tolist(), undershoot.tolist(), peak.tolist(),
+                     peak_time.tolist(), y_final.tolist(), band.tolist(),
                      _finite_list(y_final), _finite_list(final_error), strict=True)
+    names = (*_STEP_METRICS, *_FINAL_METRICS)
     parts: list[_StepPart] = []
-    for (ok, step, settled, rise, settling, over, under, peak_i, peak_t, final, width,
-         final_value, error) in columns_of:
+    for (ok, step, nonzero, settled, rise, settling, over, under, peak_i, peak_t, final,
+         width, final_value, error) in columns_of:
         if not ok:
             parts.append(None)
         elif not step:  # step metrics None, the final value kept, a band if Δ ≠ 0
-            values = dict.fromkeys((*_STEP_METRICS, *_FINAL_METRICS))
+            values = dict.fromkeys(names)
             values.update(steady_state_value=final_value, steady_state_error=error)
-            parts.append((values, (final, width) if width > 0 else None,
+            parts.append((values, (final, width) if nonzero else None,
                           [*window_notes, _FLAT_NOTE]))
         elif not settled:
-            values = dict.fromkeys((*_STEP_METRICS, *_FINAL_METRICS))
+            values = dict.fromkeys(names)
             values.update(peak=peak_i, peak_time=peak_t)
             parts.append((values, None, [*window_notes, not_converged]))
         else:
             rose = math.isfinite(rise)
-            values = {"rise_time": rise if rose else None, "settling_time": settling,
-                      "overshoot_percent": over, "undershoot_percent": under,
-                      "peak": peak_i, "peak_time": peak_t,
-                      "steady_state_value": final_value, "steady_state_error": error}
+            values = dict(zip(names, (rise if rose else None, settling, over, under, peak_i,
+                                      peak_t, final_value, error), strict=True))
             notes = [*window_notes] if rose else [*window_notes, never_reached]
             parts.append((values, (final, width), notes))
     return parts
