@@ -20,6 +20,11 @@ __all__ = ["StepInfo", "control_effort", "error_integrals", "step_info"]
 _NO_STEP_RTOL = 1e-9
 # A sample outside the band in this last fraction of the window means "did not settle".
 _UNSETTLED_TAIL = 0.1
+# MATLAB stepinfo's defaults: the 10-90 % rise and the ±2 % settling band.
+_RISE_LIMITS = (0.1, 0.9)
+_SETTLING_THRESHOLD = 0.02
+_NO_STEP_NOTE = ("no step (|y_final - y_initial| ~ 0): rise, settling, overshoot, "
+                 "undershoot and peak undefined")
 
 
 @dataclass(frozen=True)
@@ -71,8 +76,8 @@ def step_info(
     t_start: float | None = None,
     y_initial: float | None = None,
     y_final: float | None = None,
-    rise_limits: tuple[float, float] = (0.1, 0.9),
-    settling_threshold: float = 0.02,
+    rise_limits: tuple[float, float] = _RISE_LIMITS,
+    settling_threshold: float = _SETTLING_THRESHOLD,
 ) -> StepInfo:
     """Measure rise, settling, overshoot and peak of a step response.
 
@@ -163,10 +168,7 @@ def step_info(
     delta = y_f - y_i
     scale = max(abs(y_i), abs(y_f), float(np.max(np.abs(yw))))
     if abs(delta) <= _NO_STEP_RTOL * scale:
-        return undefined(
-            "no step (|y_final - y_initial| ~ 0): rise, settling, overshoot, "
-            "undershoot and peak undefined"
-        )
+        return undefined(_NO_STEP_NOTE)
 
     notes: list[str] = []
     sign = float(np.sign(delta))
@@ -174,15 +176,14 @@ def step_info(
     t_high = _first_crossing(tw, yw, y_i + high * delta, sign)
     rise_time = None
     if t_low is None or t_high is None:
-        notes.append(f"never reached {100 * high:g} % of the step: rise_time undefined")
+        notes.append(_never_reached_note(high))
     else:
         rise_time = t_high - t_low
 
     band = settling_threshold * abs(delta)
     outside = np.flatnonzero(np.abs(yw - y_f) > band)
-    tail_start = tw[0] + (1.0 - _UNSETTLED_TAIL) * (tw[-1] - tw[0])
     settling_time: float | None
-    converged = outside.size == 0 or tw[outside[-1]] < tail_start
+    converged = outside.size == 0 or bool(_settled_before_tail(tw[outside[-1]], tw))
     if outside.size == 0:
         settling_time = 0.0
     elif not converged:
@@ -248,12 +249,8 @@ def error_integrals(
     if t_start > tw[0]:  # else every sample counts: no copy
         keep = tw >= t_start
         tw, e_arr = tw[keep], e_arr[keep]
-    abs_e, steps = np.abs(e_arr), np.diff(tw)
-    return (
-        _trapezoid(steps, abs_e),
-        _trapezoid(steps, abs_e**2),
-        _trapezoid(steps, (tw - t_start) * abs_e),
-    )
+    iae, ise, itae = _error_integrals(np.diff(tw), tw - t_start, e_arr)
+    return float(iae), float(ise), float(itae)
 
 
 def control_effort(t: ArrayLike, u: ArrayLike) -> tuple[float, float]:
@@ -280,7 +277,57 @@ def control_effort(t: ArrayLike, u: ArrayLike) -> tuple[float, float]:
         finite times.
     """
     t_arr, u_arr = sampled_signal(t, u, "u")
-    return float(np.max(np.abs(u_arr))), _trapezoid(np.diff(t_arr), u_arr**2)
+    peak, energy = _control_effort(np.diff(t_arr), u_arr)
+    return float(peak), float(energy)
+
+
+def _error_integrals(steps: np.ndarray, elapsed: np.ndarray, e: np.ndarray,
+                     work: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """IAE, ISE and ITAE of ``e`` (samples on its last axis, one row per signal) on a grid
+    of time ``steps``, ``elapsed`` the time since the start at each sample, s.
+
+    ``work``: scratch of shape (2, 3, *e.shape) to reuse across calls (a batch, chunk by
+    chunk: fresh temporaries of that size cost more in page faults than the arithmetic).
+    """
+    work = np.empty((2, 3, *np.shape(e))) if work is None else work
+    integrands = work[0]
+    abs_e = np.abs(e, out=integrands[0])
+    np.multiply(abs_e, abs_e, out=integrands[1])
+    np.multiply(elapsed, abs_e, out=integrands[2])
+    iae, ise, itae = _trapezoid(steps, integrands, out=work[1][..., :-1])
+    return iae, ise, itae
+
+
+def _control_effort(steps: np.ndarray, u: np.ndarray, work: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Largest |u| and ∫u² dt of ``u`` (samples on its last axis) on a grid of ``steps``;
+    ``work``: scratch of shape (2, *u.shape) to reuse."""
+    return _largest_magnitude(u), _control_energy(steps, u, work)
+
+
+def _largest_magnitude(u: np.ndarray) -> np.ndarray:
+    """max |u| over the last axis, from max and min (no |u| copy; NaN propagates)."""
+    return np.maximum(np.max(u, axis=-1), -np.min(u, axis=-1))
+
+
+def _control_energy(steps: np.ndarray, u: np.ndarray, work: np.ndarray | None = None
+                    ) -> np.ndarray:
+    """∫u² dt over the last axis by the trapezoidal rule; ``work`` as ``_control_effort``."""
+    work = np.empty((2, *np.shape(u))) if work is None else work
+    return _trapezoid(steps, np.multiply(u, u, out=work[0]), out=work[1][..., :-1])
+
+
+def _never_reached_note(high: float) -> str:
+    """Why the rise time is undefined: the upper rise level (fraction of the step) is
+    never reached."""
+    return f"never reached {100 * high:g} % of the step: rise_time undefined"
+
+
+def _settled_before_tail(t_last_outside: ArrayLike, tw: np.ndarray) -> ArrayLike:
+    """True where the last sample outside the band (at ``t_last_outside``, s) comes before
+    the window's last 10 %: the response settled (elementwise)."""
+    return t_last_outside < tw[0] + (1.0 - _UNSETTLED_TAIL) * (tw[-1] - tw[0])
 
 
 def _first_crossing(t: np.ndarray, y: np.ndarray, level: float, sign: float) -> float | None:
@@ -291,10 +338,23 @@ def _first_crossing(t: np.ndarray, y: np.ndarray, level: float, sign: float) -> 
     k = int(reached[0])
     if k == 0:
         return float(t[0])
-    return float(t[k - 1] + (level - y[k - 1]) * (t[k] - t[k - 1]) / (y[k] - y[k - 1]))
+    return float(_interpolated_crossing(t[k - 1], t[k], y[k - 1], y[k], level))
 
 
-def _trapezoid(steps: np.ndarray, f: np.ndarray) -> float:
-    """Trapezoidal integral of f over the grid of time ``steps`` (np.diff of its times);
-    0 below two samples."""
-    return float(np.sum(steps * (f[1:] + f[:-1]) / 2.0))
+def _interpolated_crossing(t_before: ArrayLike, t_after: ArrayLike, y_before: ArrayLike,
+                           y_after: ArrayLike, level: ArrayLike) -> ArrayLike:
+    """Time y reaches ``level`` on the line through two samples, s (elementwise)."""
+    return t_before + (level - y_before) * (t_after - t_before) / (y_after - y_before)
+
+
+def _trapezoid(steps: np.ndarray, f: np.ndarray, out: np.ndarray | None = None
+               ) -> np.ndarray:
+    """Trapezoidal integral of f (samples on its last axis) over the grid of time
+    ``steps`` (np.diff of its times); 0 below two samples. ``out``: scratch for the
+    terms, f's shape less one sample."""
+    # In place, one temporary: steps·(f[k+1] + f[k]) / 2 in that order; the halving as
+    # · 0.5 (the same correctly rounded x/2, a multiply being several times cheaper).
+    total = np.add(f[..., 1:], f[..., :-1], out=out)
+    total *= steps
+    total *= 0.5
+    return np.sum(total, axis=-1)
