@@ -18,9 +18,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from ctrlrun.analysis.batch_disk_margins import batched_disk_margins
+from ctrlrun.analysis.batch_loops import batched_sampled_loops
 from ctrlrun.analysis.batch_margins import REPORTED, loop_groups, reported_margins
+from ctrlrun.analysis.batch_response import batched_output_metrics
 from ctrlrun.analysis.disk_margins import DISK_MARGINS, disk_margins
 from ctrlrun.analysis.frequency import Loop, margins
+from ctrlrun.analysis.response import ResponseMetrics
 from ctrlrun.analysis.sampled_loop import sampled_loop_model
 from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
 from ctrlrun.checks import evaluate_checks
@@ -30,7 +33,6 @@ from ctrlrun.pipeline import (
     REPORTED_MARGINS,
     UNSTABLE_REASON,
     diverged_error,
-    trajectory_metrics,
 )
 from ctrlrun.plants.discretize import DiscretePlant
 from ctrlrun.result import VariantOutcome
@@ -88,8 +90,9 @@ def batched_outcomes(experiments: Sequence[Experiment], *,
                           evaluator=evaluator)
     indices = range(len(pipelines)) if indices is None else indices
     stabilities, margin_values = _loop_analyses(pipelines)
+    responses = _response_metrics(pipelines, runs, stabilities, margin_values)
     return [_outcome(*variant) for variant in zip(indices, pipelines, runs, stabilities,
-                                                  margin_values, strict=True)]
+                                                  margin_values, responses, strict=True)]
 
 
 def batches(experiment: Experiment) -> bool:
@@ -123,17 +126,17 @@ def _pipeline_batchable(pipeline: Pipeline) -> bool:
 def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDivergedError,
              stability: ClosedLoopStability | None,
              margin_values: tuple[dict[str, float | None], dict[str, str]] | RunError,
-             ) -> VariantOutcome:
+             response: ResponseMetrics | None) -> VariantOutcome:
     """One variant's record: run's metrics and checks of its trajectory, or its error
     (in run's order: the stability analysis, the simulation, the loop analysis)."""
     if stability is None:
         return VariantOutcome(index, 3, error=str(margin_values))
     if isinstance(run, SimulationDivergedError):
         return VariantOutcome(index, 3, error=str(diverged_error(run, pipeline, stability)))
-    if isinstance(margin_values, RunError):
+    if isinstance(margin_values, RunError) or response is None:
         return VariantOutcome(index, 3, error=str(margin_values))
     values, reasons = margin_values
-    check_values = dict(trajectory_metrics(pipeline, run, stability.stable).values)
+    check_values = dict(response.values)
     check_values.update(values)
     checks = evaluate_checks(pipeline.experiment.checks, check_values,
                              {"closed_loop_stable": stability.stable}, reasons)
@@ -148,28 +151,33 @@ def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
     undefined (all, for an unstable loop) or the RunError run's analysis raises (the
     stability None when that analysis raised it).
 
-    The stable loops' margins are computed together (``reported_margins``,
-    ``batched_disk_margins``); ``margins`` or ``disk_margins`` runs only for a loop the
-    batch does not cover.
+    The loops are analysed together (``batched_sampled_loops``) and so are the stable
+    loops' margins (``reported_margins``, ``batched_disk_margins``); the per-variant
+    functions run only for a loop a batch does not cover.
     """
     stabilities: list[ClosedLoopStability | None] = []
     results: list[tuple[dict[str, float | None], dict[str, str]] | RunError] = []
     stable_loops: dict[int, Loop] = {}
-    for i, pipeline in enumerate(pipelines):
-        # Stability and the loop model one after the other: the minimal plant is shared.
-        try:
-            stability = closed_loop_stability(pipeline.plant, pipeline.controller)
-        except RunError as error:
-            stabilities.append(None)
-            results.append(error)
-            continue
-        stabilities.append(stability)
-        try:
-            model = sampled_loop_model(pipeline.plant, pipeline.controller)
-            model.check_well_posed()
-        except RunError as error:
-            results.append(error)
-            continue
+    together = batched_sampled_loops([p.plant for p in pipelines],
+                                     [p.controller for p in pipelines])
+    for i, (pipeline, analysed) in enumerate(zip(pipelines, together, strict=True)):
+        if analysed is None:  # one by one, as run: stability first, then the loop model
+            try:
+                stability = closed_loop_stability(pipeline.plant, pipeline.controller)
+            except RunError as error:
+                stabilities.append(None)
+                results.append(error)
+                continue
+            stabilities.append(stability)
+            try:
+                model = sampled_loop_model(pipeline.plant, pipeline.controller)
+                model.check_well_posed()
+            except RunError as error:
+                results.append(error)
+                continue
+        else:
+            stability, model = analysed
+            stabilities.append(stability)
         results.append((dict.fromkeys(REPORTED_MARGINS),
                         dict.fromkeys(REPORTED_MARGINS, UNSTABLE_REASON)))
         if stability.stable:
@@ -186,3 +194,37 @@ def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
         values = {**values, **{name: getattr(disk, name) for name in DISK_MARGINS}}
         results[i] = ({name: values[name] for name in REPORTED_MARGINS}, {})
     return stabilities, results
+
+
+def _response_metrics(pipelines: Sequence[Pipeline],
+                      runs: Sequence[Trajectory | SimulationDivergedError],
+                      stabilities: Sequence[ClosedLoopStability | None],
+                      margin_values: Sequence[object]) -> list[ResponseMetrics | None]:
+    """``trajectory_metrics`` of every variant that ran and was analysed (None for the
+    others), computed together for variants of one reference row and signal specs."""
+    groups: list[tuple[Pipeline, list[int]]] = []
+    for i, (pipeline, run, stability, values) in enumerate(
+            zip(pipelines, runs, stabilities, margin_values, strict=True)):
+        if stability is None or isinstance(run, RunError) or isinstance(values, RunError):
+            continue
+        experiment = pipeline.experiment
+        for head, members in groups:
+            if (head.signals.r is pipeline.signals.r
+                    and head.experiment.reference == experiment.reference
+                    and head.experiment.disturbances == experiment.disturbances):
+                members.append(i)
+                break
+        else:
+            groups.append((pipeline, [i]))
+    results: list[ResponseMetrics | None] = [None] * len(pipelines)
+    for head, members in groups:
+        ran = [runs[i] for i in members]
+        found = batched_output_metrics(
+            head.signals.t, head.signals.r[0], np.stack([run.y[0] for run in ran]),
+            np.stack([run.u[0] for run in ran]), head.experiment.reference,
+            head.experiment.disturbances,
+            closed_loop_stable=[stabilities[i].stable for i in members],
+            y_before_sample=np.stack([run.y_before_sample[0] for run in ran]))
+        for i, metrics in zip(members, found, strict=True):
+            results[i] = metrics
+    return results
