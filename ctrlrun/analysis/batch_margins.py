@@ -1,13 +1,18 @@
 """The reported margins of many stable discrete loops at once, as ``margins`` gives them.
 
-For a sweep's variants: each loop's frequency response on one shared grid (the variants
-along the first axis), the sign changes of ln|L| and of sin∠L bracketed there, every
-bracket refined by bisection to machine precision on all variants together, and the
-sensitivity peak refined by golden sections. The values are ``margins``' own (the same
+For a sweep's variants, with no frequency grid: on z = e^{jωh}, x = z − 1, the squared
+magnitudes |n|², |d|², Re(n·conj d) and Im(n·conj d)/sin(ωh) are real polynomials in
+u = |x|² = 4·sin²(ωh/2) ∈ [0, 4] of degree ≤ deg d (``unit_circle_forms``). So every gain
+crossover (|n|² = |d|²), every interior phase crossover (Im = 0) and every stationary
+point of |S| is a root in (0, 4) of a small polynomial: all of them are eigenvalues of
+companion matrices, found for all loops at once, none missed between grid points. Each
+is then refined on the exact response (Horner in x, as ``margins`` evaluates it) from a
+±1e-6 bracket to 1e-15 by Illinois steps. The values are ``margins``' own (the same
 definitions and choices: MATLAB's closest-to-boundary crossings, the delay margin over
 every gain crossover, Ms over ω ∈ [0, π/h]), to rounding. Loops this does not cover (a
 continuous loop, whole samples of dead time, no ``shifted`` form, L real everywhere, a
-crossover on the critical point) get None: the caller runs ``margins`` for them.
+crossover on the critical point, a near-double root, a root that does not bracket) get
+None: the caller runs ``margins`` for them.
 """
 
 from __future__ import annotations
@@ -17,27 +22,38 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.polynomial import polynomial as npp
 
-from ctrlrun.analysis.crossings import RESIDUAL_TOL, merge_near_duplicates
+from ctrlrun.analysis.crossings import RESIDUAL_TOL, merge_near_duplicates, refine_brackets
 from ctrlrun.analysis.frequency import Loop, _phase_margin_deg
 
-__all__ = ["REPORTED", "LoopGroup", "golden_bracket", "loop_groups", "reported_margins"]
+__all__ = ["REPORTED", "LoopGroup", "interior_extrema", "loop_groups", "refined_roots",
+           "reported_margins", "unit_circle_forms"]
 
 #: The margins a run reports in its metrics (``Margins`` field names).
 REPORTED = ("gain_margin", "gain_margin_db", "phase_margin_deg", "delay_margin_s",
             "sensitivity_peak", "gain_crossover_rad_s", "phase_crossover_rad_s")
-# Grid points per decade and decades below the slowest mode.
-_POINTS_PER_DECADE = 200
-_DECADES_BELOW = 3
-_BISECTIONS = 70
-_GOLDEN_STEPS = 90
-_PEAKS_REFINED = 3
+# An eigenvalue counts as a real root when |Im u| <= this · |u|; a complex one nearer
+# the axis than _NEAR_REAL_RTOL (a near-double root: touch or no touch) is not covered.
+_REAL_RTOL = 1e-7
+_NEAR_REAL_RTOL = 1e-3
+# Half-widths (relative) of the bracket each root is refined in: the narrow one first
+# (the eigenvalues are good to ~1e-14 here), the wide one where it shows no sign change;
+# roots nearer each other or an end than _APART are not covered.
+_BRACKETS = (1e-10, 1e-6)
+_APART = 8e-6
+# A crossing must change its function by this much per e-fold of ω (``margins`` drops
+# crossings below 1e-5 as flat: well clear of that).
+_MIN_SLOPE = 1e-3
+# Points (u = 4·sin²(ωh/2)) where L must be seen non-real for the loop to be covered.
+_NON_REAL_PROBES = 4.0 * 10.0 ** -np.arange(0.0, 10.0)
 # Phase crossover ends (ω = 0, π/h) count unless den vanishes there (as ``margins``).
 _POLE_RTOL = 1e-12
 _ON_AXIS_DEG = 1e-9
-_INVERSE_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 # A crossing: ω (rad/s), n·conj(d), ∠L (rad), |d|/|n| = 1/|L|, and whether d = 0 there.
 _Crossing = tuple[float, complex, float, float, bool]
+# Rows of loops and their values at one frequency each: (rows, ω) -> values.
+_RowFunction = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 def _horner(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -48,33 +64,50 @@ def _horner(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
     return value
 
 
+def _derivative(coefficients: np.ndarray) -> np.ndarray:
+    """Each row's polynomial derivative (highest power first, as np.polyder)."""
+    size = coefficients.shape[1]
+    if size == 1:
+        return np.zeros_like(coefficients)
+    return coefficients[:, :-1] * np.arange(size - 1, 0, -1)
+
+
 class _Response:
     """n(x), d(x) of rows of loops at x = e^{jωh} − 1 (exactly −2 at π/h)."""
 
     def __init__(self, num: np.ndarray, den: np.ndarray, h: float) -> None:
         self.num, self.den, self.h, self.nyquist = num, den, h, math.pi / h
+        self.dnum, self.dden = _derivative(num), _derivative(den)
 
     def at(self, rows: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """n and d of each row at its one frequency (1-D arrays alike)."""
         x = np.where(omega == self.nyquist, -2.0 + 0.0j, np.expm1(1j * omega * self.h))
-        return _horner(self.num[rows], x), _horner(self.den[rows], x)
+        return _horner(self.num[rows], x[:, None])[:, 0], _horner(self.den[rows], x[:, None])[:, 0]
+
+    def slopes(self, rows: np.ndarray, omega: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """n, d and their ω-derivatives (per rad/s) of each row at its one interior
+        frequency (``_num_den_slopes``)."""
+        x = np.expm1(1j * omega * self.h)[:, None]
+        dx = 1j * self.h * (x + 1.0)
+        n, d = _horner(self.num[rows], x), _horner(self.den[rows], x)
+        dn, dd = _horner(self.dnum[rows], x) * dx, _horner(self.dden[rows], x) * dx
+        return n[:, 0], d[:, 0], dn[:, 0], dd[:, 0]
 
 
 @dataclass(frozen=True, eq=False)
 class LoopGroup:
-    """Loops batched together (indices into the caller's list), their responses, the
-    shared grid (rad/s) and n(x), d(x) on it (loops along the first axis)."""
+    """Loops batched together (indices into the caller's list), their responses and
+    their ``unit_circle_forms`` (loops along the first axis)."""
 
     members: list[int]
     response: _Response
-    grid: np.ndarray
-    n: np.ndarray
-    d: np.ndarray
+    forms: dict[str, np.ndarray]
 
 
 def loop_groups(loops: Sequence[Loop]) -> list[LoopGroup]:
     """The loops the batch covers, grouped by polynomial sizes and sample time, each
-    group's response evaluated once on its grid (shared by the margins and the disk
-    margins)."""
+    group's forms computed once (shared by the margins and the disk margins)."""
     keyed: dict[tuple[int, int, float], list[int]] = {}
     for i, loop in enumerate(loops):
         if loop.dt is not None and not loop.delay and loop.shifted is not None:
@@ -84,11 +117,51 @@ def loop_groups(loops: Sequence[Loop]) -> list[LoopGroup]:
     for (_, _, h), members in keyed.items():
         num = np.array([loops[i].shifted[0] for i in members])
         den = np.array([loops[i].shifted[1] for i in members])
-        response, grid = _Response(num, den, h), _grid(num, den, h)
-        n, d = response.at(np.arange(len(members)),
-                           np.broadcast_to(grid, (len(members), grid.size)))
-        groups.append(LoopGroup(members, response, grid, n, d))
+        groups.append(LoopGroup(members, _Response(num, den, h), unit_circle_forms(num, den)))
     return groups
+
+
+def unit_circle_forms(num: np.ndarray, den: np.ndarray) -> dict[str, np.ndarray]:
+    """|n|², |d|², Re(n·conj d) ("nn", "dd", "re") and Im(n·conj d)/sin(ωh) ("im") on
+    z = e^{jωh} as ascending polynomials in u = |z − 1|² = 4·sin²(ωh/2), per row.
+
+    With x = z − 1 and x̄ its conjugate, x + x̄ = −u and x·x̄ = u, so x^i·x̄^k + x^k·x̄^i
+    and (x^i·x̄^k − x^k·x̄^i)/(x − x̄) are polynomials in u with integer coefficients
+    (power sums and complete homogeneous sums of x, x̄); their degree is max(i, k).
+    ``num``, ``den``: rows of coefficients in x, highest power first.
+    """
+    size = max(num.shape[1], den.shape[1])
+    a = np.pad(num[:, ::-1], ((0, 0), (0, size - num.shape[1])))
+    b = np.pad(den[:, ::-1], ((0, 0), (0, size - den.shape[1])))
+    symmetric, antisymmetric = _bilinear_tensors(size)
+
+    def form(p: np.ndarray, q: np.ndarray, tensor: np.ndarray) -> np.ndarray:
+        outer = (p[:, :, None] * q[:, None, :]).reshape(p.shape[0], size * size)
+        return outer @ tensor
+
+    return {"nn": form(a, a, symmetric), "dd": form(b, b, symmetric),
+            "re": form(a, b, symmetric), "im": form(a, b, antisymmetric)}
+
+
+def _bilinear_tensors(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(size², size) maps from the products a_i·b_k to the u-coefficients of
+    Re(x^i·x̄^k) and of Im(x^i·x̄^k)/Im(x)."""
+    s, p = np.array([0.0, -1.0]), np.array([0.0, 1.0])  # x + x̄ and x·x̄ in u
+    power = [np.array([2.0]), s]  # x^m + x̄^m
+    complete = [np.array([1.0]), s]  # (x^{m+1} − x̄^{m+1})/(x − x̄)
+    for _ in range(2, size):
+        power.append(npp.polysub(npp.polymul(s, power[-1]), npp.polymul(p, power[-2])))
+        complete.append(npp.polysub(npp.polymul(s, complete[-1]), npp.polymul(p, complete[-2])))
+    symmetric, antisymmetric = np.zeros((size, size, size)), np.zeros((size, size, size))
+    for i in range(size):
+        for k in range(size):
+            low, gap = min(i, k), abs(i - k)
+            c = npp.polymul(npp.polypow(p, low), power[gap] / 2.0)
+            symmetric[i, k, : c.size] = c
+            if gap:
+                c = np.sign(i - k) * npp.polymul(npp.polypow(p, low), complete[gap - 1])
+                antisymmetric[i, k, : c.size] = c
+    return symmetric.reshape(size * size, size), antisymmetric.reshape(size * size, size)
 
 
 def reported_margins(loops: Sequence[Loop], groups: Sequence[LoopGroup] | None = None
@@ -106,13 +179,8 @@ def reported_margins(loops: Sequence[Loop], groups: Sequence[LoopGroup] | None =
 
 
 def _group_margins(group: LoopGroup) -> list[dict[str, float | None] | None]:
-    response, grid, n, d = group.response, group.grid, group.n, group.d
-    n_loops = n.shape[0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        log_gain = np.log(np.abs(n)) - np.log(np.abs(d))
-        product = n * np.conj(d)
-        sine = product.imag / (np.abs(n) * np.abs(d))
-        sensitivity = np.abs(d) / np.abs(d + n)
+    response, forms = group.response, group.forms
+    n_loops = len(group.members)
 
     def log_gain_at(rows: np.ndarray, w: np.ndarray) -> np.ndarray:
         a, b = response.at(rows, w)
@@ -122,14 +190,34 @@ def _group_margins(group: LoopGroup) -> list[dict[str, float | None] | None]:
         a, b = response.at(rows, w)
         return (a * np.conj(b)).imag / (np.abs(a) * np.abs(b))
 
+    def sensitivity_at(rows: np.ndarray, w: np.ndarray) -> np.ndarray:
+        a, b = response.at(rows, w)
+        return np.abs(b) / np.abs(b + a)
+
+    def sensitivity_slope(rows: np.ndarray, w: np.ndarray) -> np.ndarray:
+        a, b, da, db = response.slopes(rows, w)
+        return (db / b - (db + da) / (b + a)).real
+
     with np.errstate(divide="ignore", invalid="ignore"):
-        gain_rows, gain_w = _roots(log_gain_at, log_gain, grid)
-        phase_rows, phase_w = _roots(sine_at, sine, grid)
-        peak, peak_finite = _sensitivity_peak(response, sensitivity, grid)
-    covered = [bool(peak_finite[i]) and np.max(np.abs(sine[i][np.isfinite(sine[i])]),
-                                                initial=0.0) > 1e-9 for i in range(n_loops)]
-    inside = (gain_w > 0.0) & (gain_w < response.nyquist)
-    gains = _at_crossings(response, gain_rows, gain_w, inside)
+        gain_rows, gain_w, unsure = refined_roots(forms["nn"] - forms["dd"], response,
+                                                  log_gain_at)
+        phase_rows, phase_w, unsure_phase = refined_roots(forms["im"], response, sine_at)
+        closed = forms["dd"] + forms["nn"] + 2.0 * forms["re"]
+        peak_rows, peak_w, unsure_peak = interior_extrema(forms["dd"], closed, response,
+                                                          sensitivity_slope)
+        peak_values = sensitivity_at(peak_rows, peak_w)
+        every = np.arange(n_loops)
+        ends = [sensitivity_at(every, np.full(n_loops, w)) for w in (0.0, response.nyquist)]
+        probes = np.repeat(every, _NON_REAL_PROBES.size)
+        sines = sine_at(probes, np.tile(2.0 * np.arcsin(np.sqrt(_NON_REAL_PROBES) / 2.0)
+                                        / response.h, n_loops))
+    peak = np.maximum(ends[0], ends[1])
+    np.maximum.at(peak, peak_rows, peak_values)
+    non_real = np.zeros(n_loops)
+    np.maximum.at(non_real, probes, np.where(np.isfinite(sines), np.abs(sines), 0.0))
+    covered = (~(unsure | unsure_phase | unsure_peak) & np.isfinite(peak)
+               & np.isfinite(ends[0]) & np.isfinite(ends[1]) & (non_real > 1e-9))
+    gains = _at_crossings(response, gain_rows, gain_w)
     candidates: list[list[float]] = [[] for _ in range(n_loops)]
     for row, w in zip(phase_rows.tolist(), phase_w.tolist(), strict=True):
         candidates[row].append(w)
@@ -137,20 +225,118 @@ def _group_margins(group: LoopGroup) -> list[dict[str, float | None] | None]:
         candidates[row].append((0.0, response.nyquist)[end])
     merged = [merge_near_duplicates(c) for c in candidates]
     rows = np.repeat(np.arange(n_loops), [len(m) for m in merged])
-    phases = _at_crossings(response, rows, np.array([w for m in merged for w in m]), None)
-    # L = −1 nowhere on the grid and not real everywhere; else ``margins`` is run.
+    phases = _at_crossings(response, rows, np.array([w for m in merged for w in m]))
+    # L = −1 nowhere on the axis and not real everywhere; else ``margins`` is run.
     return [_choose(gains.get(i, []), phases.get(i, []), float(peak[i])) if covered[i]
             else None for i in range(n_loops)]
 
 
-def _at_crossings(response: _Response, rows: np.ndarray, omega: np.ndarray,
-                  keep: np.ndarray | None) -> dict[int, list[_Crossing]]:
-    """Per row, its crossings (``keep`` of them; ascending ω as given) with L there: the
-    response at all of them in one evaluation."""
-    if keep is not None:
-        rows, omega = rows[keep], omega[keep]
-    n, d = response.at(rows, omega[:, None])
-    n, d = n[:, 0], d[:, 0]
+def _polynomial_roots(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row, u) of each row's real roots in (0, 4) (ascending coefficients in u), by the
+    eigenvalues of companion matrices, and per row whether it is unsure: a complex root
+    near the axis there (a near-double root), a root at u = 4 or a degenerate
+    polynomial. Highest powers zero in every row are dropped first."""
+    n_rows = coefficients.shape[0]
+    nonzero = np.flatnonzero(np.any(coefficients != 0.0, axis=0))
+    size = int(nonzero[-1]) if nonzero.size else 0
+    if size == 0:
+        return np.zeros(0, dtype=int), np.zeros(0), np.zeros(n_rows, dtype=bool)
+    c = coefficients[:, : size + 1]
+    companion = np.zeros((n_rows, size, size))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        companion[:, 0, :] = -c[:, -2::-1] / c[:, -1:]
+    companion[:, 1:, :-1] += np.eye(size - 1)
+    degenerate = ~np.all(np.isfinite(companion), axis=(1, 2))
+    companion[degenerate] = 0.0
+    roots = np.linalg.eigvals(companion)
+    magnitude = np.abs(roots)
+    inside = (roots.real > 0.0) & (roots.real < 4.0 * (1.0 + _APART))
+    real = np.abs(roots.imag) <= _REAL_RTOL * magnitude
+    near = inside & ~real & (np.abs(roots.imag) <= _NEAR_REAL_RTOL * magnitude)
+    at_end = inside & real & (roots.real > 4.0 * (1.0 - _APART))
+    unsure = degenerate | np.any(near | at_end, axis=1)
+    rows, cols = np.nonzero(inside & real & ~at_end)
+    return rows, roots.real[rows, cols], unsure
+
+
+def _brackets(response: _Response, rows: np.ndarray, u: np.ndarray, unsure: np.ndarray,
+              function: _RowFunction) -> tuple[np.ndarray, ...]:
+    """Roots u (per row) as ascending frequencies, each bracketed ±_BRACKETS[0] around,
+    or ±_BRACKETS[1] where that shows no sign change of ``function``: (rows, lo, hi,
+    function at lo and hi, the half-widths, unsure), rows with two roots nearer than
+    _APART marked unsure."""
+    omega = 2.0 * np.arcsin(np.sqrt(u) / 2.0) / response.h
+    order = np.lexsort((omega, rows))
+    rows, omega = rows[order], omega[order]
+    close = (rows[1:] == rows[:-1]) & (omega[1:] <= omega[:-1] * (1.0 + _APART))
+    unsure = unsure.copy()
+    unsure[rows[1:][close]] = True
+    width = np.full(omega.shape, _BRACKETS[0])
+    lo, hi = omega * (1.0 - width), omega * (1.0 + width)
+    f_lo, f_hi = function(rows, lo), function(rows, hi)
+    wider = np.flatnonzero(~(np.sign(f_lo) * np.sign(f_hi) < 0))
+    if wider.size:
+        width[wider] = _BRACKETS[1]
+        centre = omega[wider]
+        lo[wider], hi[wider] = centre * (1.0 - _BRACKETS[1]), centre * (1.0 + _BRACKETS[1])
+        f_lo[wider] = function(rows[wider], lo[wider])
+        f_hi[wider] = function(rows[wider], hi[wider])
+    return rows, lo, hi, f_lo, f_hi, width, unsure
+
+
+def refined_roots(coefficients: np.ndarray, response: _Response, function: _RowFunction
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each row's crossings in (0, π/h): the roots in u of ``coefficients`` (ascending),
+    refined as roots of ``function`` (the same sign as the polynomial) to 1e-15.
+
+    (rows, ω ascending per row, unsure per row): a row is unsure where a root does not
+    bracket a sign change of ``function`` or crosses flat (< _MIN_SLOPE per e-fold).
+    """
+    rows, u, unsure = _polynomial_roots(coefficients)
+    rows, lo, hi, f_lo, f_hi, width, unsure = _brackets(response, rows, u, unsure, function)
+    good = (np.sign(f_lo) * np.sign(f_hi) < 0) & (np.abs(f_hi - f_lo) >= 2.0 * width * _MIN_SLOPE)
+    unsure[rows[~good]] = True
+    rows, lo, hi = rows[good], lo[good], hi[good]
+    omega = refine_brackets(lambda w: function(rows, w), lo, hi)
+    unsure[rows[~np.isfinite(omega)]] = True
+    return rows, omega, unsure
+
+
+def interior_extrema(numerator: np.ndarray, denominator: np.ndarray, response: _Response,
+                     slope: _RowFunction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each row's interior local maxima of a ratio P/Q of forms (ascending in u; P, Q > 0
+    on the axis): the roots of P'·Q − P·Q' in (0, 4), refined as roots of ``slope``
+    (d/dω of ln(P/Q), exact response) to 1e-15 where it falls through zero.
+
+    (rows, ω, unsure per row): minima are dropped; a row is unsure where a root is
+    neither (no sign change of ``slope`` across its bracket).
+    """
+    derivative_p, derivative_q = npp.polyder(numerator, axis=1), npp.polyder(denominator, axis=1)
+    stationary = _product(derivative_p, denominator) - _product(numerator, derivative_q)
+    # Its top coefficient, of u^(2m − 1) for P, Q of degree m, is m·(p_m·q_m − p_m·q_m) = 0.
+    rows, u, unsure = _polynomial_roots(stationary[:, :-1])
+    rows, lo, hi, s_lo, s_hi, _, unsure = _brackets(response, rows, u, unsure, slope)
+    maximum, minimum = (s_lo > 0.0) & (s_hi < 0.0), (s_lo < 0.0) & (s_hi > 0.0)
+    unsure[rows[~(maximum | minimum)]] = True
+    rows, lo, hi = rows[maximum], lo[maximum], hi[maximum]
+    omega = refine_brackets(lambda w: slope(rows, w), lo, hi)
+    unsure[rows[~np.isfinite(omega)]] = True
+    return rows, omega, unsure
+
+
+def _product(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Row-wise products of ascending polynomials."""
+    out = np.zeros((p.shape[0], p.shape[1] + q.shape[1] - 1))
+    for i in range(p.shape[1]):
+        out[:, i: i + q.shape[1]] += p[:, i: i + 1] * q
+    return out
+
+
+def _at_crossings(response: _Response, rows: np.ndarray, omega: np.ndarray
+                  ) -> dict[int, list[_Crossing]]:
+    """Per row, its crossings (ascending ω as given) with L there: the response at all
+    of them in one evaluation."""
+    n, d = response.at(rows, omega)
     with np.errstate(divide="ignore", invalid="ignore"):
         product, ratio = n * np.conj(d), np.abs(d) / np.abs(n)
     found: dict[int, list[_Crossing]] = {}
@@ -160,81 +346,12 @@ def _at_crossings(response: _Response, rows: np.ndarray, omega: np.ndarray,
     return found
 
 
-def _grid(num: np.ndarray, den: np.ndarray, h: float) -> np.ndarray:
-    """Shared log grid from three decades below the slowest mode of any loop to π/h."""
-    nyquist = math.pi / h
-    rates = []
-    for coefficients in (num, den):
-        if coefficients.shape[1] > 1:
-            companion = np.zeros((coefficients.shape[0], coefficients.shape[1] - 1,
-                                  coefficients.shape[1] - 1))
-            companion[:, 0, :] = -coefficients[:, 1:] / coefficients[:, :1]
-            companion[:, 1:, :-1] += np.eye(coefficients.shape[1] - 2)
-            x = np.linalg.eigvals(companion).ravel()
-            x = x[np.isfinite(x) & (x != -1.0)]
-            rates.append(np.abs(np.log1p(x.astype(complex))) / h)
-    rate = np.concatenate(rates) if rates else np.zeros(0)
-    rate = rate[(rate > 0) & np.isfinite(rate)]
-    slowest = min(float(rate.min()) if rate.size else 1.0, nyquist)
-    lo = 10.0 ** (math.floor(math.log10(slowest)) - _DECADES_BELOW)
-    count = max(2, math.ceil(math.log10(nyquist / lo) * _POINTS_PER_DECADE))
-    grid = np.geomspace(lo, nyquist, count)
-    grid[-1] = nyquist
-    return grid
-
-
-def _roots(function: Callable[[np.ndarray, np.ndarray], np.ndarray], values: np.ndarray,
-           grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row, ω) of every sign change of ``values`` along the grid, bisected to precision."""
-    finite = np.isfinite(values[:, :-1]) & np.isfinite(values[:, 1:])
-    change = finite & (np.sign(values[:, :-1]) * np.sign(values[:, 1:]) < 0)
-    rows, cols = np.nonzero(change)
-    lo, hi = grid[cols].copy(), grid[cols + 1].copy()
-    sign_lo = np.sign(values[rows, cols])
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        left = np.sign(function(rows, mid[:, None])[:, 0]) == sign_lo
-        lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
-    low_value = np.abs(function(rows, lo[:, None])[:, 0])
-    high_value = np.abs(function(rows, hi[:, None])[:, 0])
-    return rows, np.where(low_value <= high_value, lo, hi)
-
-
 def _pole_free_ends(den: np.ndarray) -> np.ndarray:
     """(loops, 2): den does not vanish at ω = 0 (x = 0) and at π/h (x = −2)."""
     size = np.sum(np.abs(den), axis=1)
     at_zero = np.abs(den[:, -1])
     at_nyquist = np.abs(np.polynomial.polynomial.polyval(-2.0, den[:, ::-1].T))
     return np.stack([at_zero > _POLE_RTOL * size, at_nyquist > _POLE_RTOL * size], axis=1)
-
-
-def _sensitivity_peak(response: _Response, values: np.ndarray, grid: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """max |S| over [0, π/h] per loop (grid maxima refined), and whether it is finite."""
-    n_loops = values.shape[0]
-    zero = np.abs(response.den[:, -1]) / np.abs(response.den[:, -1] + response.num[:, -1])
-    values = np.concatenate([zero[:, None], values], axis=1)
-    omega = np.concatenate([[0.0], grid])
-    values = np.where(np.isnan(values), 0.0, values)
-    finite = np.all(np.isfinite(values), axis=1)
-    padded = np.pad(values, ((0, 0), (1, 1)), constant_values=-np.inf)
-    local = (padded[:, 1:-1] >= padded[:, :-2]) & (padded[:, 1:-1] >= padded[:, 2:])
-    ranked = np.argsort(np.where(local, -values, np.inf), axis=1)[:, :_PEAKS_REFINED]
-    best = values.max(axis=1)
-    rows = np.repeat(np.arange(n_loops), ranked.shape[1])
-    cols = ranked.ravel()
-    inner = local[rows, cols] & (cols > 0) & (cols < omega.size - 1)
-    rows, cols = rows[inner], cols[inner]
-    a, b = omega[cols - 1], omega[cols + 1]
-
-    def s(w: np.ndarray) -> np.ndarray:
-        n, d = response.at(rows, w[:, None])
-        return (np.abs(d) / np.abs(d + n))[:, 0]
-
-    a, b, fc, fe = golden_bracket(s, a, b)
-    refined = np.maximum(np.maximum(fc, fe), s(0.5 * (a + b)))
-    np.maximum.at(best, rows, refined)
-    return best, finite
 
 
 def _choose(gains: list[_Crossing], candidates: list[_Crossing], peak: float
@@ -248,7 +365,7 @@ def _choose(gains: list[_Crossing], candidates: list[_Crossing], peak: float
     gm = gm_db = math.inf
     phase_crossover = gain_crossover = None
     if phases:
-        best = int(np.argmin([abs(math.log(r)) for _, r in phases]))
+        best = min(range(len(phases)), key=lambda k: abs(math.log(phases[k][1])))
         phase_crossover, gm = phases[best]
         gm_db = 20.0 * math.log10(gm)
     pm, delay = math.inf, math.inf
@@ -256,23 +373,9 @@ def _choose(gains: list[_Crossing], candidates: list[_Crossing], peak: float
         pms = [_phase_margin_deg(angle) for _, _, angle, _, _ in gains]
         if min(abs(p) for p in pms) <= _ON_AXIS_DEG:
             return None
-        best = int(np.argmin([abs(p) for p in pms]))
+        best = min(range(len(pms)), key=lambda k: abs(pms[k]))
         pm, gain_crossover = float(pms[best]), gains[best][0]
         delay = min(math.radians(p % 360.0) / w for p, (w, *_) in zip(pms, gains, strict=True))
     return {"gain_margin": gm, "gain_margin_db": gm_db, "phase_margin_deg": pm,
             "delay_margin_s": delay, "sensitivity_peak": peak,
             "gain_crossover_rad_s": gain_crossover, "phase_crossover_rad_s": phase_crossover}
-
-
-def golden_bracket(f: Callable[[np.ndarray], np.ndarray], a: np.ndarray, b: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Golden sections towards the maximum of ``f`` on each [a, b] at once: the final
-    bracket and f at its two inner points (``_GOLDEN_STEPS`` steps)."""
-    c, e = b - _INVERSE_GOLDEN * (b - a), a + _INVERSE_GOLDEN * (b - a)
-    fc, fe = f(c), f(e)
-    for _ in range(_GOLDEN_STEPS):
-        right = fe > fc
-        a, b = np.where(right, c, a), np.where(right, b, e)
-        c, e = b - _INVERSE_GOLDEN * (b - a), a + _INVERSE_GOLDEN * (b - a)
-        fc, fe = f(c), f(e)
-    return a, b, fc, fe

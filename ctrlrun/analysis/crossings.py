@@ -27,6 +27,7 @@ __all__ = [
     "imaginary_part_polynomial",
     "merge_near_duplicates",
     "polynomial_candidates",
+    "refine_brackets",
     "refine_roots",
     "scalar_function",
     "sign_change_brackets",
@@ -326,12 +327,20 @@ def _positive_roots_in_square(even: np.ndarray) -> np.ndarray:
 
 def _refine_all(function: Callable[[np.ndarray], np.ndarray],
                 brackets: list[tuple[float, float]]) -> np.ndarray:
-    """Refine every bracket at once to Brent's tolerance; NaN where a pole sits inside.
+    """Refine every bracket at once to Brent's tolerance; NaN where a pole sits inside."""
+    a, b = (np.array(side, dtype=float) for side in zip(*brackets, strict=True))
+    return refine_brackets(function, a, b)
 
-    The Illinois variant of regula falsi (superlinear, never leaves its bracket), with a
+
+def refine_brackets(function: Callable[[np.ndarray], np.ndarray], a: np.ndarray,
+                    b: np.ndarray) -> np.ndarray:
+    """The root of ``function`` in each bracket [a, b] (a sign change, 0 < a < b) to
+    1e-15 relative, all at once; NaN where a pole sits inside.
+
+    ``function`` maps an array of frequencies (the i-th for bracket i) to values. The
+    Illinois variant of regula falsi (superlinear, never leaves its bracket), with a
     bisection step wherever the secant point would not shrink the bracket.
     """
-    a, b = (np.array(side, dtype=float) for side in zip(*brackets, strict=True))
     fa, fb = function(a), function(b)
     valid = np.isfinite(fa) & np.isfinite(fb)
     side = np.zeros(a.shape, dtype=int)  # which end was kept last: -1 a, +1 b
