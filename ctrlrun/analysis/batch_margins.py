@@ -7,7 +7,8 @@ crossover (|n|² = |d|²), every interior phase crossover (Im = 0) and every sta
 point of |S| is a root in (0, 4) of a small polynomial: all of them are eigenvalues of
 companion matrices, found for all loops at once, none missed between grid points. Each
 is then refined on the exact response (Horner in x, as ``margins`` evaluates it) from a
-±1e-6 bracket to 1e-15 by Illinois steps. The values are ``margins``' own (the same
+±1e-10 bracket (±1e-6 where that shows no sign change) to 2e-15 by a secant step
+(Illinois steps where that falls short). The values are ``margins``' own (the same
 definitions and choices: MATLAB's closest-to-boundary crossings, the delay margin over
 every gain crossover, Ms over ω ∈ [0, π/h]), to rounding. Loops this does not cover (a
 continuous loop, whole samples of dead time, no ``shifted`` form, L real everywhere, a
@@ -42,6 +43,8 @@ _NEAR_REAL_RTOL = 1e-3
 # roots nearer each other or an end than _APART are not covered.
 _BRACKETS = (1e-10, 1e-6)
 _APART = 8e-6
+# A refined root is bracketed to this (relative; Brent's in ``margins``: 1e-15 + 4ε).
+_SNUG = 2e-15
 # A crossing must change its function by this much per e-fold of ω (``margins`` drops
 # crossings below 1e-5 as flat: well clear of that).
 _MIN_SLOPE = 1e-3
@@ -296,8 +299,8 @@ def refined_roots(coefficients: np.ndarray, response: _Response, function: _RowF
     rows, lo, hi, f_lo, f_hi, width, unsure = _brackets(response, rows, u, unsure, function)
     good = (np.sign(f_lo) * np.sign(f_hi) < 0) & (np.abs(f_hi - f_lo) >= 2.0 * width * _MIN_SLOPE)
     unsure[rows[~good]] = True
-    rows, lo, hi = rows[good], lo[good], hi[good]
-    omega = refine_brackets(lambda w: function(rows, w), lo, hi)
+    rows = rows[good]
+    omega = _polish(function, rows, lo[good], hi[good], f_lo[good], f_hi[good])
     unsure[rows[~np.isfinite(omega)]] = True
     return rows, omega, unsure
 
@@ -318,10 +321,29 @@ def interior_extrema(numerator: np.ndarray, denominator: np.ndarray, response: _
     rows, lo, hi, s_lo, s_hi, _, unsure = _brackets(response, rows, u, unsure, slope)
     maximum, minimum = (s_lo > 0.0) & (s_hi < 0.0), (s_lo < 0.0) & (s_hi > 0.0)
     unsure[rows[~(maximum | minimum)]] = True
-    rows, lo, hi = rows[maximum], lo[maximum], hi[maximum]
-    omega = refine_brackets(lambda w: slope(rows, w), lo, hi)
+    rows = rows[maximum]
+    omega = _polish(slope, rows, lo[maximum], hi[maximum], s_lo[maximum], s_hi[maximum])
     unsure[rows[~np.isfinite(omega)]] = True
     return rows, omega, unsure
+
+
+def _polish(function: _RowFunction, rows: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+            f_lo: np.ndarray, f_hi: np.ndarray) -> np.ndarray:
+    """The root of ``function`` in each bracket (a sign change) to ±_SNUG relative.
+
+    One secant step lands on the root to rounding from a bracket this narrow; where
+    ±_SNUG around it shows no sign change, Illinois steps on the whole bracket (which
+    from such a landing crawl: halving the stale end's value takes ~20 steps).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        omega = lo - f_lo * (hi - lo) / (f_hi - f_lo)
+    omega = np.where((omega > lo) & (omega < hi), omega, 0.5 * (lo + hi))
+    f_below = function(rows, omega * (1.0 - _SNUG))
+    f_above = function(rows, omega * (1.0 + _SNUG))
+    loose = np.flatnonzero(~(np.sign(f_below) * np.sign(f_above) <= 0.0))
+    if loose.size:
+        omega[loose] = refine_brackets(lambda w: function(rows[loose], w), lo[loose], hi[loose])
+    return omega
 
 
 def _product(p: np.ndarray, q: np.ndarray) -> np.ndarray:
