@@ -25,7 +25,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import polynomial as npp
 
-from ctrlrun.analysis.crossings import RESIDUAL_TOL, merge_near_duplicates, refine_brackets
+from ctrlrun.analysis.crossings import (
+    RESIDUAL_TOL,
+    SLOPE_STEP,
+    merge_near_duplicates,
+    refine_brackets,
+)
 from ctrlrun.analysis.frequency import Loop, _phase_margin_deg
 
 __all__ = ["REPORTED", "LoopGroup", "interior_extrema", "loop_groups", "refined_roots",
@@ -45,9 +50,11 @@ _BRACKETS = (1e-10, 1e-6)
 _APART = 8e-6
 # A refined root is bracketed to this (relative; Brent's in ``margins``: 1e-15 + 4ε).
 _SNUG = 2e-15
-# A crossing must change its function by this much per e-fold of ω (``margins`` drops
-# crossings below 1e-5 as flat: well clear of that).
+# A crossing must change its function by this much per e-fold of ω; below _FLAT_SLOPE
+# (over ±SLOPE_STEP) it is no crossing (``margins`` drops crossings below 1e-5 as flat:
+# well clear of both).
 _MIN_SLOPE = 1e-3
+_FLAT_SLOPE = 1e-6
 # Points (u = 4·sin²(ωh/2)) where L must be seen non-real for the loop to be covered.
 _NON_REAL_PROBES = 4.0 * 10.0 ** -np.arange(0.0, 10.0)
 # Phase crossover ends (ω = 0, π/h) count unless den vanishes there (as ``margins``).
@@ -237,29 +244,43 @@ def _group_margins(group: LoopGroup) -> list[dict[str, float | None] | None]:
 def _polynomial_roots(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(row, u) of each row's real roots in (0, 4) (ascending coefficients in u), by the
     eigenvalues of companion matrices, and per row whether it is unsure: a complex root
-    near the axis there (a near-double root), a root at u = 4 or a degenerate
-    polynomial. Highest powers zero in every row are dropped first."""
-    n_rows = coefficients.shape[0]
-    nonzero = np.flatnonzero(np.any(coefficients != 0.0, axis=0))
-    size = int(nonzero[-1]) if nonzero.size else 0
-    if size == 0:
-        return np.zeros(0, dtype=int), np.zeros(0), np.zeros(n_rows, dtype=bool)
-    c = coefficients[:, : size + 1]
-    companion = np.zeros((n_rows, size, size))
-    with np.errstate(divide="ignore", invalid="ignore"):
+    near the axis there (a near-double root), a root at u = 4 or a polynomial that is
+    zero. Each row's zero highest powers are dropped (rows of a degree together), and
+    its zero lowest ones (a factor u^k: roots at ω = 0, as of a double integrator's
+    phase)."""
+    if coefficients.shape[1] == 0:  # the stationary polynomial of constants
+        return np.zeros(0, dtype=int), np.zeros(0), np.zeros(coefficients.shape[0], dtype=bool)
+    nonzero = coefficients != 0.0
+    low = np.argmax(nonzero, axis=1)
+    high = coefficients.shape[1] - 1 - np.argmax(nonzero[:, ::-1], axis=1)
+    unsure = ~np.any(nonzero, axis=1)
+    found_rows, found_u = [np.zeros(0, dtype=int)], [np.zeros(0)]
+    for first, last in set(zip(low[~unsure].tolist(), high[~unsure].tolist(), strict=True)):
+        if last == first:
+            continue
+        rows = np.flatnonzero((low == first) & (high == last) & ~unsure)
+        c = coefficients[rows, first: last + 1]
+        companion = np.zeros((rows.size, last - first, last - first))
         companion[:, 0, :] = -c[:, -2::-1] / c[:, -1:]
-    companion[:, 1:, :-1] += np.eye(size - 1)
-    degenerate = ~np.all(np.isfinite(companion), axis=(1, 2))
-    companion[degenerate] = 0.0
-    roots = np.linalg.eigvals(companion)
-    magnitude = np.abs(roots)
-    inside = (roots.real > 0.0) & (roots.real < 4.0 * (1.0 + _APART))
-    real = np.abs(roots.imag) <= _REAL_RTOL * magnitude
-    near = inside & ~real & (np.abs(roots.imag) <= _NEAR_REAL_RTOL * magnitude)
-    at_end = inside & real & (roots.real > 4.0 * (1.0 - _APART))
-    unsure = degenerate | np.any(near | at_end, axis=1)
-    rows, cols = np.nonzero(inside & real & ~at_end)
-    return rows, roots.real[rows, cols], unsure
+        companion[:, 1:, :-1] += np.eye(last - first - 1)
+        finite = np.all(np.isfinite(companion), axis=(1, 2))
+        unsure[rows[~finite]] = True
+        rows, companion = rows[finite], companion[finite]
+        try:
+            roots = np.linalg.eigvals(companion)
+        except np.linalg.LinAlgError:  # QR did not converge for one of them
+            unsure[rows] = True
+            continue
+        magnitude = np.abs(roots)
+        inside = (roots.real > 0.0) & (roots.real < 4.0 * (1.0 + _APART))
+        real = np.abs(roots.imag) <= _REAL_RTOL * magnitude
+        near = inside & ~real & (np.abs(roots.imag) <= _NEAR_REAL_RTOL * magnitude)
+        at_end = inside & real & (roots.real > 4.0 * (1.0 - _APART))
+        unsure[rows[np.any(near | at_end, axis=1)]] = True
+        where, cols = np.nonzero(inside & real & ~at_end)
+        found_rows.append(rows[where])
+        found_u.append(roots.real[where, cols])
+    return np.concatenate(found_rows), np.concatenate(found_u), unsure
 
 
 def _brackets(response: _Response, rows: np.ndarray, u: np.ndarray, unsure: np.ndarray,
@@ -293,15 +314,25 @@ def refined_roots(coefficients: np.ndarray, response: _Response, function: _RowF
     refined as roots of ``function`` (the same sign as the polynomial) to 1e-15.
 
     (rows, ω ascending per row, unsure per row): a row is unsure where a root does not
-    bracket a sign change of ``function`` or crosses flat (< _MIN_SLOPE per e-fold).
+    bracket a sign change of ``function``, crosses nearly flat (< _MIN_SLOPE per e-fold)
+    or is no zero of it (a pole on the axis). A root flat as ``margins`` reads it (its
+    slope over ±1e-4 in ln ω below _FLAT_SLOPE) is dropped, as ``margins`` drops it.
     """
     rows, u, unsure = _polynomial_roots(coefficients)
     rows, lo, hi, f_lo, f_hi, width, unsure = _brackets(response, rows, u, unsure, function)
-    good = (np.sign(f_lo) * np.sign(f_hi) < 0) & (np.abs(f_hi - f_lo) >= 2.0 * width * _MIN_SLOPE)
-    unsure[rows[~good]] = True
+    change = np.sign(f_lo) * np.sign(f_hi) < 0
+    good = change & (np.abs(f_hi - f_lo) >= 2.0 * width * _MIN_SLOPE)
+    check = np.flatnonzero(change & ~good)
+    centre = 0.5 * (lo[check] + hi[check])
+    wide = (function(rows[check], centre * math.exp(SLOPE_STEP))
+            - function(rows[check], centre * math.exp(-SLOPE_STEP))) / (2.0 * SLOPE_STEP)
+    flat = np.zeros(rows.shape, dtype=bool)
+    flat[check] = np.abs(wide) < _FLAT_SLOPE
+    unsure[rows[~good & ~flat]] = True
     rows = rows[good]
     omega = _polish(function, rows, lo[good], hi[good], f_lo[good], f_hi[good])
-    unsure[rows[~np.isfinite(omega)]] = True
+    # ``margins`` keeps a root only where |function| < RESIDUAL_TOL (not at a pole).
+    unsure[rows[~(np.abs(function(rows, omega)) < RESIDUAL_TOL)]] = True
     return rows, omega, unsure
 
 
