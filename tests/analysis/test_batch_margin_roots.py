@@ -22,7 +22,7 @@ from ctrlrun.analysis.frequency import Loop, margins
 from ctrlrun.analysis.sampled_loop import sampled_loop_model
 from ctrlrun.compile import compile_experiment
 from tests.analysis.test_batch_disk_margins import assert_as_disk_margins
-from tests.analysis.test_batch_margins import assert_as_margins
+from tests.analysis.test_batch_margins import assert_as_margins, loop_of, pid
 from tests.conftest import make_experiment
 
 H = 0.01
@@ -160,3 +160,34 @@ def test_loop_real_everywhere_is_left_to_margins() -> None:
     """L = 0.5 (a static gain): real at every frequency, no isolated crossing: None."""
     loop = discrete_loop([0.5], [1.0])
     assert loop_groups([loop]) and reported_margins([loop]) == [None]
+
+
+def mixed_structure_loops() -> list[Loop]:
+    """Stable loops of one polynomial size but of different structure batched together:
+    PIDs on lags with a zero (no integrator), on integrating plants with a fractional
+    dead time (a double integrator in the loop: u-polynomials with a factor u, and
+    poles at z = 0 from the dead time: lower degree), h = 0.01 s and 0.05 s."""
+    rng = np.random.default_rng(7)
+    loops = []
+    for h in (0.01, 0.05):
+        for _ in range(12):
+            lag = {"kind": "transfer_function", "num": [1.0, rng.uniform(0.5, 5)],
+                   "den": [1.0, rng.uniform(1, 8), rng.uniform(1, 12), rng.uniform(0, 5)]}
+            integrating = {"kind": "transfer_function", "num": [1.0],
+                           "den": [1.0, rng.uniform(0.1, 3), 0.0],
+                           "delay": float(rng.uniform(0.0, 0.9 * h))}
+            for plant in (lag, integrating):
+                loop, stable = loop_of(plant, pid(*(rng.uniform(0.1, 3, 3) * [3, 2, 0.5]), h))
+                if stable:
+                    loops.append(loop)
+    return loops
+
+
+def test_mixed_structures_in_one_group_equal_margins() -> None:
+    loops = mixed_structure_loops()
+    assert len(loops) >= 30 and len(loop_groups(loops)) == 2
+    got, disks = reported_margins(loops), batched_disk_margins(loops)
+    assert all(values is not None for values in got) and all(d is not None for d in disks)
+    for values, disk, loop in zip(got, disks, loops, strict=True):
+        assert_as_margins(values, loop)
+        assert_as_disk_margins(disk, loop)
