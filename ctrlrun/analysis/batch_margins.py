@@ -12,8 +12,8 @@ is then refined on the exact response (Horner in x, as ``margins`` evaluates it)
 definitions and choices: MATLAB's closest-to-boundary crossings, the delay margin over
 every gain crossover, Ms over ω ∈ [0, π/h]), to rounding. Loops this does not cover (a
 continuous loop, whole samples of dead time, no ``shifted`` form, L real everywhere, a
-crossover on the critical point, a near-double root, a root that does not bracket) get
-None: the caller runs ``margins`` for them.
+crossover on the critical point, a near-double root, a root that does not bracket,
+Ms > 100) get None: the caller runs ``margins`` for them.
 """
 
 from __future__ import annotations
@@ -55,6 +55,9 @@ _SNUG = 2e-15
 # well clear of both).
 _MIN_SLOPE = 1e-3
 _FLAT_SLOPE = 1e-6
+# Beyond this Ms (a loop all but unstable, its |S| peak sharp) ``margins``' bounded Brent
+# pins the peak value only to ~1e-12 or worse (seen: 1e-12 at Ms 360, 2e-11 at 871).
+_SHARP_PEAK = 100.0
 # Points (u = 4·sin²(ωh/2)) where L must be seen non-real for the loop to be covered.
 _NON_REAL_PROBES = 4.0 * 10.0 ** -np.arange(0.0, 10.0)
 # Phase crossover ends (ω = 0, π/h) count unless den vanishes there (as ``margins``).
@@ -225,7 +228,7 @@ def _group_margins(group: LoopGroup) -> list[dict[str, float | None] | None]:
     np.maximum.at(peak, peak_rows, peak_values)
     non_real = np.zeros(n_loops)
     np.maximum.at(non_real, probes, np.where(np.isfinite(sines), np.abs(sines), 0.0))
-    covered = (~(unsure | unsure_phase | unsure_peak) & np.isfinite(peak)
+    covered = (~(unsure | unsure_phase | unsure_peak) & (peak <= _SHARP_PEAK)
                & np.isfinite(ends[0]) & np.isfinite(ends[1]) & (non_real > 1e-9))
     gains = _at_crossings(response, gain_rows, gain_w)
     candidates: list[list[float]] = [[] for _ in range(n_loops)]

@@ -3,7 +3,8 @@
 Reference: ``ctrlrun.analysis.disk_margins.disk_margins`` one loop at a time (its own
 per-loop grid clustered at light modes, bounded Brent on six peaks, the winner's
 frequency polished on the slope of ln|S − T| by Brent's root finder), which the batch
-must reproduce to 1e-12 another way (one shared grid, golden sections, bisection).
+must reproduce to 1e-12 another way (the stationary points of |S − T|² as polynomial
+roots in u = 4·sin²(ωh/2), refined by secant steps on the same slope).
 Loops: PIDs on mass-spring-dampers, PIs on a lag with a fractional dead time, PIDs on
 a lightly damped, an integrating and a third-order plant, a P on an integrator (the
 peak at π/h), three sample times; a loop with

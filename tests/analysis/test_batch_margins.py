@@ -2,7 +2,8 @@
 
 Reference: ``ctrlrun.analysis.frequency.margins`` (Brent-refined polynomial and grid
 crossings, bounded Brent for the peak), which the batch must reproduce to 1e-12 — it
-finds the same crossings another way (shared grid, bisection, golden sections). Loops
+finds the same crossings another way (companion-matrix roots in u = 4·sin²(ωh/2),
+secant steps on the exact response). Loops
 from the PID on mass-spring-dampers, a PI on a lag with a fractional dead time and a
 lightly damped plant; a loop with whole samples of dead time is left to ``margins``.
 """
