@@ -13,7 +13,8 @@ definitions and choices: MATLAB's closest-to-boundary crossings, the delay margi
 every gain crossover, Ms over ω ∈ [0, π/h]), to rounding. Loops this does not cover (a
 continuous loop, whole samples of dead time, no ``shifted`` form, L real everywhere, a
 crossover on the critical point, a near-double root, a root that does not bracket,
-Ms > 100) get None: the caller runs ``margins`` for them.
+an |S| peak so sharp that ``margins`` pins it to less than 1e-12, Ms > 100) get None:
+the caller runs ``margins`` for them.
 """
 
 from __future__ import annotations
@@ -58,6 +59,10 @@ _FLAT_SLOPE = 1e-6
 # Beyond this Ms (a loop all but unstable, its |S| peak sharp) ``margins``' bounded Brent
 # pins the peak value only to ~1e-12 or worse (seen: 1e-12 at Ms 360, 2e-11 at 871).
 _SHARP_PEAK = 100.0
+# Nor where ln|S| curves more than this per e-fold² at its peak (a light resonance): the
+# bounded Brent stops within √ε·ω, the value then off by up to ½·curvature·ε (seen: up
+# to 2e-13 below 1e5, up to 2e-10 beyond).
+_SHARP_CURVATURE = 2e4
 # Points (u = 4·sin²(ωh/2)) where L must be seen non-real for the loop to be covered.
 _NON_REAL_PROBES = 4.0 * 10.0 ** -np.arange(0.0, 10.0)
 # Phase crossover ends (ω = 0, π/h) count unless den vanishes there (as ``margins``).
@@ -226,9 +231,14 @@ def _group_margins(group: LoopGroup) -> list[dict[str, float | None] | None]:
                                         / response.h, n_loops))
     peak = np.maximum(ends[0], ends[1])
     np.maximum.at(peak, peak_rows, peak_values)
+    winner = peak_values == peak[peak_rows]  # an interior maximum is the peak
+    curvature = np.zeros(n_loops)
+    curvature[peak_rows[winner]] = _log_curvature(sensitivity_slope, peak_rows[winner],
+                                                  peak_w[winner])
     non_real = np.zeros(n_loops)
     np.maximum.at(non_real, probes, np.where(np.isfinite(sines), np.abs(sines), 0.0))
     covered = (~(unsure | unsure_phase | unsure_peak) & (peak <= _SHARP_PEAK)
+               & (curvature <= _SHARP_CURVATURE)
                & np.isfinite(ends[0]) & np.isfinite(ends[1]) & (non_real > 1e-9))
     gains = _at_crossings(response, gain_rows, gain_w)
     candidates: list[list[float]] = [[] for _ in range(n_loops)]
@@ -242,6 +252,14 @@ def _group_margins(group: LoopGroup) -> list[dict[str, float | None] | None]:
     # L = −1 nowhere on the axis and not real everywhere; else ``margins`` is run.
     return [_choose(gains.get(i, []), phases.get(i, []), float(peak[i])) if covered[i]
             else None for i in range(n_loops)]
+
+
+def _log_curvature(slope: _RowFunction, rows: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """|d² ln f / d(ln ω)²| at each row's stationary point from ``slope`` = d ln f/dω
+    (central differences over ±1e-6 relative)."""
+    step = 1e-6
+    change = slope(rows, omega * (1.0 + step)) - slope(rows, omega * (1.0 - step))
+    return np.abs(change) * omega / (2.0 * step)
 
 
 def _polynomial_roots(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

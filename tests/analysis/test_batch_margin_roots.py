@@ -187,7 +187,25 @@ def test_mixed_structures_in_one_group_equal_margins() -> None:
     loops = mixed_structure_loops()
     assert len(loops) >= 30 and len(loop_groups(loops)) == 2
     got, disks = reported_margins(loops), batched_disk_margins(loops)
-    assert all(values is not None for values in got) and all(d is not None for d in disks)
+    assert all(d is not None for d in disks)
     for values, disk, loop in zip(got, disks, loops, strict=True):
-        assert_as_margins(values, loop)
         assert_as_disk_margins(disk, loop)
+        if values is None:  # left to margins: only the all but unstable (a sharp |S| peak)
+            assert margins(loop).sensitivity_peak > 20.0
+        else:
+            assert_as_margins(values, loop)
+    assert sum(values is None for values in got) <= 2
+
+
+def test_sharp_sensitivity_peak_is_left_to_margins() -> None:
+    """A lightly damped loop (ζ = 1e-4) whose |S| peak margins' bounded Brent pins to
+    only 1.5e-12 (its √ε·ω stopping width against the curvature; the batch's root of
+    the slope is 1.5e-12 higher) and an all but unstable one (Ms = 2/(2 − K·h) = 200
+    at π/h, L = K·h/(z − 1)): both left to margins (None)."""
+    s = control.tf("s")
+    flexible = (s**2 / 64 + 2e-4 * s / 8 + 1) / (s**2 / 100 + 2e-4 * s / 10 + 1)
+    light, _ = zoh_loop(5.0 / (s * (s + 1)) * flexible)
+    near_unstable = discrete_loop([1.99], [1.0, -1.0])
+    assert stable(light) and stable(near_unstable)
+    assert margins(near_unstable).sensitivity_peak == pytest.approx(200.0, rel=1e-12)
+    assert reported_margins([light, near_unstable]) == [None, None]
