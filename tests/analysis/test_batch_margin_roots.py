@@ -16,6 +16,7 @@ import control
 import numpy as np
 import pytest
 
+from ctrlrun.analysis import batch_margins
 from ctrlrun.analysis.batch_disk_margins import batched_disk_margins
 from ctrlrun.analysis.batch_margins import loop_groups, reported_margins, unit_circle_forms
 from ctrlrun.analysis.frequency import Loop, margins
@@ -209,3 +210,16 @@ def test_sharp_sensitivity_peak_is_left_to_margins() -> None:
     assert stable(light) and stable(near_unstable)
     assert margins(near_unstable).sensitivity_peak == pytest.approx(200.0, rel=1e-12)
     assert reported_margins([light, near_unstable]) == [None, None]
+
+
+@pytest.mark.parametrize(("name", "value"), [("_SNUG", 0.0), ("_BRACKETS", (1e-17, 1e-6))])
+def test_fallback_refinements_give_the_same_margins(monkeypatch, name, value) -> None:
+    """The paths the Monte Carlo never takes, forced: Illinois steps on every bracket
+    (no ±_SNUG check passes) and the wide bracket for every root (the narrow one is
+    below rounding): still ``margins``' and ``disk_margins``' values."""
+    monkeypatch.setattr(batch_margins, name, value)
+    loops = monte_carlo_loops(6)
+    got, disks = reported_margins(loops), batched_disk_margins(loops)
+    for values, disk, loop in zip(got, disks, loops, strict=True):
+        assert_as_margins(values, loop)
+        assert_as_disk_margins(disk, loop)
