@@ -122,7 +122,7 @@ class Loop:
                 raise ValueError("shifted: expected None for a continuous loop")
             object.__setattr__(self, "shifted", (_coefficients(self.shifted[0], "num"),
                                                  _coefficients(self.shifted[1], "den")))
-        if not np.any(den):
+        if not den.any():
             raise ValueError("den: expected a nonzero polynomial, got all zeros")
         if self.dt is not None and not (math.isfinite(self.dt) and self.dt > 0):
             raise ValueError(f"dt: expected None or a sample time > 0 s, got {self.dt!r}")
@@ -386,13 +386,14 @@ def margins(loop: Loop) -> Margins:
 
 def _coefficients(values: ArrayLike, name: str) -> np.ndarray:
     """Validated read-only 1-D coefficients, leading zeros dropped."""
-    array = np.atleast_1d(np.asarray(values, dtype=float))
+    array = np.array(values, dtype=float, ndmin=1)  # a copy: the loop owns its coefficients
     if array.ndim != 1 or array.size == 0:
         raise ValueError(f"{name}: expected a 1-D list of coefficients, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f"{name}: expected finite coefficients, got {array.tolist()}")
-    nonzero = np.flatnonzero(array)
-    array = array[nonzero[0] :].copy() if nonzero.size else np.zeros(1)
+    if array[0] == 0:  # (a sweep builds thousands of loops: the usual case costs no search)
+        nonzero = np.flatnonzero(array)
+        array = array[nonzero[0]:] if nonzero.size else np.zeros(1)
     array.setflags(write=False)
     return array
 
