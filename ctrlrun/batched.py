@@ -2,13 +2,17 @@
 
 Where every experiment is a linear SISO plant under one traceable feedback law (a PID,
 say) and the variants differ only in values (plant parameters, gains, initial state,
-signals), their loops are rolled out together along a batch axis
-(``ctrlrun.sim.batch_rollout``; with ``simulation.backend: c`` each through the one
-compiled C loop of their structure) and each variant gets exactly the metrics and checks
+signals), every stage runs on all of them at once: the compile
+(``compile.compile_experiments``: shared signals and laws, one stacked ZOH), the rollout
+(``sim.batch_rollout``: with ``simulation.backend: c`` one compiled C loop over blocks of
+variants), the sampled loops' stability and loop models (``analysis.batch_loops``), their
+margins (``analysis.batch_margins``, ``batch_disk_margins``) and the step metrics
+(``analysis.batch_response``). Each variant gets exactly the metrics and checks
 ``pipeline.run`` reports for it, with only the analysis those need: the sampled loop's
 stability and margins, not the continuous loop, the Routh array, the figures' data or
-the report. Anything else is for the per-variant path: ``batched_outcomes`` says so by
-returning None.
+the report. A variant a batched stage does not cover takes that stage's per-variant
+function; an experiment the fast path does not take at all makes ``batched_outcomes``
+return None.
 """
 
 from __future__ import annotations
