@@ -14,6 +14,7 @@ states and signals may all differ.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
 from typing import Any
 
@@ -26,17 +27,21 @@ from ctrlrun.sim.engine import (
     SampledPlant,
     Trajectory,
     _initial_state,
+    _Layout,
     _period,
+    _period_function,
     _period_inputs,
     checked_trajectory,
     loop_layout,
     rollout_structure,
     simulate,
+    trajectory_of,
 )
+from ctrlrun.sim.native_lanes import LaneScan, compile_lanes
 from ctrlrun.sim.ops import NUMPY
 from ctrlrun.sim.signals import SampledSignals
 
-__all__ = ["BATCH", "same_structure", "simulate_batch"]
+__all__ = ["BATCH", "parameter_values", "same_structure", "simulate_batch"]
 
 
 def _mv(matrix: Any, x: np.ndarray) -> np.ndarray:
@@ -57,9 +62,69 @@ BATCH = dataclasses.replace(NUMPY, name="numpy-batch", mv=_mv, vertcat=_vertcat)
 
 def same_structure(plants: Sequence[SampledPlant], controllers: Sequence[Controller]) -> bool:
     """True when every loop shares the first one's traced structure (one compiled rollout)."""
-    first = rollout_structure(plants[0], controllers[0])[:2]
-    return all(rollout_structure(p, c)[:2] == first
-               for p, c in zip(plants[1:], controllers[1:], strict=True))
+    return parameter_values(plants, controllers) is not None
+
+
+def parameter_values(plants: Sequence[SampledPlant], controllers: Sequence[Controller]
+                     ) -> np.ndarray | None:
+    """(variants, parameters): each loop's ``rollout_structure`` values, or None where a
+    loop's structure is not the first one's.
+
+    The structure is compared as ``rollout_structure`` keys it, field by field and with
+    the plants' matrices stacked (their nonzero patterns compared in one pass), so that
+    no per-loop template or key is built.
+    """
+    first_controller = controllers[0]
+    names = first_controller.parameters
+    compared = [f.name for f in dataclasses.fields(first_controller)
+                if f.compare and f.name not in names]
+    settings = [getattr(first_controller, name) for name in compared]
+    if not all(type(c) is type(first_controller)
+               and [getattr(c, name) for name in compared] == settings for c in controllers):
+        return None
+    gains = np.array([[float(getattr(c, name)) for name in names] for c in controllers],
+                     dtype=float).reshape(len(controllers), len(names))
+    entries = _matrix_nonzeros(plants)
+    return None if entries is None else np.concatenate([gains, *entries], axis=1)
+
+
+def _matrix_nonzeros(plants: Sequence[SampledPlant]) -> list[np.ndarray] | None:
+    """Per ``matrices`` field, the (variants, nonzeros) entries column by column, or None
+    where a plant's other fields or a matrix's nonzero pattern differ from the first's."""
+    first = plants[0]
+    matrices = getattr(first, "matrices", ())
+    others = {name: value for name, value in vars(first).items() if name not in matrices}
+    for plant in plants:
+        if type(plant) is not type(first) or vars(plant).keys() != vars(first).keys():
+            return None
+        if not all(_same_value(vars(plant)[name], value) for name, value in others.items()):
+            return None
+    entries = []
+    for name in matrices:
+        values = [getattr(p, name) for p in plants]
+        if values[0] is None:
+            if any(value is not None for value in values):
+                return None
+            continue
+        shape = np.shape(values[0])
+        if any(value is None or np.shape(value) != shape for value in values):
+            return None
+        stacked = np.asarray(values, dtype=float)
+        columns = (stacked.reshape(len(plants), -1, 1) if stacked.ndim == 2
+                   else stacked).transpose(0, 2, 1)
+        pattern = columns[0] != 0
+        if not np.array_equal(columns != 0, np.broadcast_to(pattern, columns.shape)):
+            return None
+        entries.append(columns[:, pattern])
+    return entries
+
+
+def _same_value(value: Any, first: Any) -> bool:
+    """Equal as ``engine._Keyed`` compares a plant's fields (arrays by bytes and shape)."""
+    if isinstance(first, np.ndarray) or isinstance(value, np.ndarray):
+        return (isinstance(value, np.ndarray) and isinstance(first, np.ndarray)
+                and value.shape == first.shape and value.tobytes() == first.tobytes())
+    return value == first
 
 
 def simulate_batch(
@@ -73,21 +138,25 @@ def simulate_batch(
 ) -> list[Trajectory | SimulationDivergedError]:
     """Every loop's Trajectory, or the divergence it raised.
 
-    Each result equals ``simulate`` of that loop alone (to rounding: the same period,
-    evaluated in another order); a diverging loop does not disturb the others. With
-    ``evaluator="c"`` each loop runs the one compiled C loop of their shared structure
-    (backend ``c``: about a microsecond a period, no batch axis needed); otherwise, or
-    where C does not build, all run on the NumPy batch axis (backend ``numpy-batch``).
+    Each result equals ``simulate`` of that loop alone; a diverging loop does not
+    disturb the others. With ``evaluator="c"`` all run in one call of the lane-batched C
+    rollout of their shared structure (``native_lanes``; backend ``c``, bit for bit the
+    compiled loop of each alone); where it cannot be written, each loop runs the compiled
+    C loop alone; where C does not build, all run on the NumPy batch axis (backend
+    ``numpy-batch``, equal to rounding: the same period evaluated in another order, and
+    a note saying why).
     """
+    if getattr(controllers[0], "reads_reference_derivatives", False):
+        signals = [s.with_derivatives() for s in signals]
+    note = None
     if evaluator == "c":
-        compiled = _compiled_each(plants, x0s, controllers, signals, divergence_limit)
+        compiled, why = _compiled(plants, x0s, controllers, signals, divergence_limit)
         if compiled is not None:
             return compiled
+        note = f"backend c fell back to the NumPy batch axis: {why}"
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
     inputs = np.stack([_period_inputs(s, layout, n_periods) for s in signals], axis=-1)
-    state = np.stack([_initial_state(p, x0, c, s)
-                      for p, x0, c, s in zip(plants, x0s, controllers, signals, strict=True)],
-                     axis=-1)
+    state = np.stack(_initial_states(plants, x0s, controllers, signals), axis=-1)
     plant = _stacked_plant(plants)
     controller = dataclasses.replace(controllers[0], **{
         name: np.array([float(getattr(c, name)) for c in controllers])
@@ -101,17 +170,91 @@ def simulate_batch(
                                                         inputs[:, k], BATCH)
     # One pass puts each variant's columns together (slicing the batch axis per variant
     # would gather strided memory once per variant and per use).
-    steps = np.ascontiguousarray(steps.transpose(2, 0, 1))
-    periods = np.ascontiguousarray(periods.transpose(2, 0, 1))
+    steps = np.ascontiguousarray(steps.transpose(2, 1, 0))
+    periods = np.ascontiguousarray(periods.transpose(2, 1, 0))
+    flagged = _outside(steps, periods, layout.n_inputs, divergence_limit)
+    return _trajectories(signals, layout, steps, periods, flagged, divergence_limit,
+                         BATCH.name, note)
+
+
+def _outside(steps: np.ndarray, periods: np.ndarray, n_inputs: int, limit: float
+             ) -> np.ndarray:
+    """(variants,) True where a recorded step value or an input left ±limit or is not
+    finite (NaN fails the comparison): one pass over the (variants, periods, rows)
+    arrays."""
+    inside = np.abs(steps) <= limit
+    return ~(inside.all(axis=(1, 2)) & (np.abs(periods[:, :, :n_inputs]) <= limit).all(axis=(1, 2)))
+
+
+def _trajectories(signals: Sequence[SampledSignals], layout: _Layout, steps: np.ndarray,
+                  periods: np.ndarray, flagged: np.ndarray, limit: float, ran: str,
+                  note: str | None) -> list[Trajectory | SimulationDivergedError]:
+    """Each variant's Trajectory from its (periods, rows) blocks of ``steps`` and
+    ``periods`` as views; only a ``flagged`` variant goes through the engine's checks
+    (for run's exact divergence message, or none if it stayed within the limit after all)."""
+    n_periods = steps.shape[1]
+    shape = (layout.step_outputs, n_periods * layout.substeps)
     results: list[Trajectory | SimulationDivergedError] = []
-    for i, s in enumerate(signals):
-        columns = steps[i].reshape(layout.step_outputs, n_periods * layout.substeps, order="F")
+    for s, step, period, bad in zip(signals, steps, periods, flagged.tolist(), strict=True):
+        columns = step.T.reshape(shape, order="F")  # a view: step.T is Fortran-ordered
+        if not bad:
+            results.append(trajectory_of(s, layout, columns, period.T, ran, note))
+            continue
         try:
-            results.append(checked_trajectory(s, layout, columns, periods[i],
-                                              divergence_limit, BATCH.name))
+            results.append(checked_trajectory(s, layout, columns, period.T, limit, ran, note))
         except SimulationDivergedError as error:
             results.append(error)
     return results
+
+
+def _compiled(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
+              controllers: Sequence[Controller], signals: Sequence[SampledSignals],
+              limit: float) -> tuple[list[Trajectory | SimulationDivergedError] | None, str]:
+    """Every loop through the lane-batched C rollout, else each through the compiled C
+    loop alone; or (None, why C did not build)."""
+    values = parameter_values(plants, controllers)
+    template, key, _ = rollout_structure(plants[0], controllers[0])
+    layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
+    n_state = _initial_state(plants[0], x0s[0], controllers[0], signals[0]).size
+    scan, why = _lane_scan(key, template, layout, n_state)
+    if scan is None or values is None:
+        return _compiled_each(plants, x0s, controllers, signals, limit), why
+    states = np.array(_initial_states(plants, x0s, controllers, signals))
+    arrays = [[_c_ordered(s.r), _c_ordered(s.noise), _c_ordered(s.d_in), _c_ordered(s.d_out)]
+              for s in signals]
+    steps, periods, flagged = scan(states, arrays, values, limit, n_periods)
+    return _trajectories(signals, layout, steps, periods, flagged, limit, "c", None), ""
+
+
+@functools.lru_cache(maxsize=32)
+def _lane_scan(plant_key: Any, template: Controller, layout: _Layout, n_state: int
+               ) -> tuple[LaneScan | None, str | None]:
+    """The lane-batched C rollout of the period, or (None, why it did not build)."""
+    return compile_lanes(_period_function(plant_key, template, layout, n_state),
+                         _input_sources(layout), layout.substeps, layout.n_inputs)
+
+
+def _input_sources(layout: _Layout) -> list[tuple[int, int, int]]:
+    """Where each entry of a period's inputs (``engine._period_inputs``) comes from:
+    (signal: 0 r, 1 noise, 2 d_in, 3 d_out; its row; the step of the period)."""
+    S, nu, ny = layout.substeps, layout.n_inputs, layout.n_outputs
+    return ([(0, row, 0) for row in range(layout.n_references)]
+            + [(1, row, 0) for row in range(ny)]
+            + [(2, i % nu, i // nu) for i in range(nu * S)]
+            + [(3, i % ny, i // ny) for i in range(ny * S)])
+
+
+def _c_ordered(array: np.ndarray) -> np.ndarray:
+    """``array`` as float64 C-ordered (itself when it is already: no copy)."""
+    return np.ascontiguousarray(array, dtype=np.float64)
+
+
+def _initial_states(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
+                    controllers: Sequence[Controller], signals: Sequence[SampledSignals]
+                    ) -> list[np.ndarray]:
+    """Each loop's [ξ; z] at k = 0."""
+    return [_initial_state(p, x0, c, s)
+            for p, x0, c, s in zip(plants, x0s, controllers, signals, strict=True)]
 
 
 def _compiled_each(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],

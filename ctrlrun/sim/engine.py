@@ -30,7 +30,7 @@ from ctrlrun.sim.ops import NUMPY, Ops, casadi_ops
 from ctrlrun.sim.signals import SampledSignals
 
 __all__ = ["Evaluator", "SampledPlant", "Trajectory", "checked_trajectory", "loop_layout",
-           "rollout_structure", "simulate"]
+           "rollout_structure", "simulate", "trajectory_of"]
 
 Progress = Callable[[int, int], None]
 Evaluator = Literal["vm", "c"]
@@ -193,14 +193,24 @@ def checked_trajectory(signals: SampledSignals, layout: _Layout, steps: np.ndarr
                        note: str | None = None) -> Trajectory:
     """The Trajectory of a rollout's per-step and per-period columns (raises
     SimulationDivergedError where it left ``divergence_limit``)."""
+    trajectory = trajectory_of(signals, layout, steps, periods, ran, note)
+    _check_divergence(trajectory, divergence_limit, steps[:, : signals.t.size])
+    return trajectory
+
+
+def trajectory_of(signals: SampledSignals, layout: _Layout, steps: np.ndarray,
+                  periods: np.ndarray, ran: str, note: str | None = None) -> Trajectory:
+    """The Trajectory of a rollout's per-step and per-period columns, unchecked; its
+    signals are views of them but u and internals held over several steps and
+    y_measured."""
     n_samples = signals.t.size
     substeps = layout.substeps
     steps = steps[:, :n_samples]
-    u = np.repeat(periods[: layout.n_inputs], substeps, axis=1)[:, :n_samples]
-    internals = np.repeat(periods[layout.n_inputs:], substeps, axis=1)[:, :n_samples]
+    held = periods if substeps == 1 else np.repeat(periods, substeps, axis=1)
+    u, internals = held[: layout.n_inputs, :n_samples], held[layout.n_inputs:, :n_samples]
     ny = layout.n_outputs
     before = steps[ny: 2 * ny]
-    trajectory = Trajectory(
+    return Trajectory(
         t=signals.t,
         y=steps[:ny],
         y_measured=before + signals.noise,
@@ -211,8 +221,6 @@ def checked_trajectory(signals: SampledSignals, layout: _Layout, steps: np.ndarr
         y_before_sample=before,
         backend_note=note,
     )
-    _check_divergence(trajectory, divergence_limit, steps)
-    return trajectory
 
 
 def _python_note(plant: SampledPlant, controller: Controller, backend: str,

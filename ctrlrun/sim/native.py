@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CACHE_ENV", "Scan", "cache_folder", "compile_scan", "find_compiler"]
+__all__ = ["CACHE_ENV", "Scan", "cache_folder", "compile_scan", "find_compiler", "load_function"]
 
 #: scan(x, w, p, a, b): the step over every column of w, x updated in place.
 Scan = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
@@ -107,9 +107,6 @@ def compile_scan(step: Any) -> tuple[Scan | None, str | None]:
     """
     import casadi as ca
 
-    command, compiler = find_compiler()
-    if command is None:
-        return None, compiler
     generator = ca.CodeGenerator(f"{step.name()}.c", {"with_header": False})
     generator.add(step)
     sizes = (step.nnz_in(0), step.nnz_in(1), step.nnz_in(2), step.nnz_out(1), step.nnz_out(2))
@@ -118,19 +115,33 @@ def compile_scan(step: Any) -> tuple[Scan | None, str | None]:
         sz_iw=max(1, step.sz_iw()), sz_w=max(1, step.sz_w()), nx=sizes[0],
         nx_alloc=max(1, sizes[0]), nw=sizes[1],
         na=sizes[3], nb=sizes[4])
-    flags = ["-O1" if len(source) > _LARGE_SOURCE_CHARS else "-O2", "-fPIC", "-shared"]
-    path = _library_path(step.name(), source, command, flags)
+    level = "-O1" if len(source) > _LARGE_SOURCE_CHARS else "-O2"
+    loop, failure = load_function(step.name(), source, [level], _SCAN_SYMBOL)
+    if loop is None:
+        return None, failure
+    loop.argtypes = [ctypes.c_longlong, *[ctypes.c_void_p] * 5]
+    loop.restype = None
+    return functools.partial(_scan, loop, sizes), None
+
+
+def load_function(name: str, source: str, flags: list[str], symbol: str
+                  ) -> tuple[Any | None, str]:
+    """The function ``symbol`` of ``source`` compiled with ``flags`` (plus IEEE-exact
+    ``-ffp-contract=off``: no fused multiply-add, the virtual machine's roundings),
+    from the cache or built into it; or (None, why not)."""
+    command, compiler = find_compiler()
+    if command is None:
+        return None, compiler
+    flags = [*flags, "-ffp-contract=off", "-fPIC", "-shared"]
+    path = _library_path(name, source, command, flags)
     if not path.exists():
         failure = _compile(source, [*command, *flags], path)
         if failure is not None:
             return None, failure
     try:
-        loop = getattr(ctypes.CDLL(str(path)), _SCAN_SYMBOL)
+        return getattr(ctypes.CDLL(str(path)), symbol), ""
     except (OSError, AttributeError) as error:
         return None, f"the compiled library {path} did not load: {error}"
-    loop.argtypes = [ctypes.c_longlong, *[ctypes.c_void_p] * 5]
-    loop.restype = None
-    return functools.partial(_scan, loop, sizes), None
 
 
 def _scan(loop: Any, sizes: tuple[int, ...], x: np.ndarray, w: np.ndarray, p: np.ndarray,

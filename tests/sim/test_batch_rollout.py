@@ -7,13 +7,23 @@ batch must give every recorded signal to 1e-12 and the same divergence.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from ctrlrun.compile import compile_experiment, simulate_pipeline
 from ctrlrun.errors import SimulationDivergedError
+from ctrlrun.plants.discretize import discretize
+from ctrlrun.plants.linear import from_transfer_function
+from ctrlrun.sim import batch_rollout, engine, native, native_lanes
 from ctrlrun.sim.batch_rollout import same_structure, simulate_batch
 from ctrlrun.sim.engine import simulate
+from ctrlrun.sim.signals import SampledSignals
+from ctrlrun.spec import Experiment
+from tests.controllers.test_contract import FAMILIES
+from tests.controllers.test_contract import _loop as contract_loop
+from tests.controllers.test_contract import _signals as contract_signals
 from tests.sim.test_structure_key import delayed, msd
 
 
@@ -52,3 +62,173 @@ def test_batch_rollout_divergence_as_alone() -> None:
     assert str(batched[1]) == str(alone.value)
     np.testing.assert_allclose(batched[0].y, simulate_pipeline(pipelines[0]).y, rtol=1e-12)
 
+
+
+# The lane-batched C rollout (``evaluator="c"``). Reference: ``simulate`` of each loop
+# alone — the compiled C loop (bit for bit: the same operations on the same numbers) and
+# the virtual machine (1e-12) — and, for the operations, CasADi's own evaluation.
+
+_FIELDS = ("t", "y", "y_measured", "u", "x", "internals", "y_before_sample")
+needs_cc = pytest.mark.skipif(native.find_compiler()[0] is None, reason="no C compiler here")
+
+
+def _mc(i: int, amplitude: float = 1.0):
+    """Variant i of a mass-spring-damper Monte Carlo (m, b, k within ±20 %) under the
+    saturating PID, two plant steps a period (1001 samples: the last period padded)."""
+    rng = np.random.default_rng(i)
+    m, b, k = np.array([1.0, 0.5, 2.0]) * rng.uniform(0.8, 1.2, 3)
+    experiment = msd(m, b, k).model_dump(mode="json", exclude_none=True)
+    experiment["reference"][0]["amplitude"] = amplitude
+    return Experiment.model_validate(experiment)
+
+
+def _loops(pipelines):
+    return ([p.sampled_plant for p in pipelines], [p.x0 for p in pipelines],
+            [p.controller for p in pipelines], [p.signals for p in pipelines])
+
+
+def _assert_as_alone(batched, loops, evaluator: str, limit: float) -> None:
+    """Each result as ``simulate`` of its loop alone gives it: bitwise for C, 1e-12 else."""
+    for result, *loop in zip(batched, *loops, strict=True):
+        try:
+            alone = simulate(*loop, divergence_limit=limit, backend="compiled",
+                             evaluator="c" if evaluator == "c" else "vm")
+        except SimulationDivergedError as error:
+            assert isinstance(result, SimulationDivergedError)
+            assert str(result) == str(error) and result.t == error.t
+            continue
+        for name in _FIELDS:
+            if evaluator == "c":
+                np.testing.assert_array_equal(getattr(result, name), getattr(alone, name),
+                                              err_msg=name)
+            else:
+                np.testing.assert_allclose(getattr(result, name), getattr(alone, name),
+                                           rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+@needs_cc
+def test_lanes_equal_each_loop_alone(tmp_path, monkeypatch) -> None:
+    """61 variants (not a whole number of blocks), some with another reference amplitude,
+    one whose Φ is scaled by 1.05 (unstable: leaves 1e6 within the second): each as
+    alone, in C and on the batch axis."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    pipelines = [compile_experiment(_mc(i, 1.0 + 0.5 * (i % 3 == 1))) for i in range(61)]
+    loops = _loops(pipelines)
+    loops[0][17] = dataclasses.replace(loops[0][17], Phi=1.05 * loops[0][17].Phi)
+    assert same_structure(loops[0], loops[2])
+    monkeypatch.setattr(batch_rollout, "_compiled_each", None)  # the lanes, not each alone
+    batched = simulate_batch(*loops, divergence_limit=1e6, evaluator="c")
+    assert {r.backend for r in batched if not isinstance(r, Exception)} == {"c"}
+    assert [i for i, r in enumerate(batched) if isinstance(r, SimulationDivergedError)] == [17]
+    _assert_as_alone(batched, loops, "c", 1e6)
+    _assert_as_alone(simulate_batch(*loops, divergence_limit=1e6), loops, "vm", 1e6)
+
+
+def _lqr_loops(count: int):
+    """The contract's LQR with a Kalman filter and ±1 limits on 1/(s² + a s + 1) with a
+    30 ms dead time, a varying; references of different amplitudes."""
+    controller = FAMILIES["lqr-kalman-limits"]
+    plants = [discretize(from_transfer_function([1.0], [1.0, 0.8 + 0.1 * i, 1.0], 0.03), 0.005)
+              for i in range(count)]
+    t = np.arange(400) * 0.005
+    signals = [SampledSignals(t=t, r=np.full((1, t.size), 0.5 + 0.1 * i),
+                              d_in=np.zeros((1, t.size)), d_out=np.zeros((1, t.size)),
+                              noise=np.zeros((1, t.size)), r_before=np.zeros(1))
+               for i in range(count)]
+    return plants, [p.x0 if hasattr(p, "x0") else np.zeros(2) for p in plants], \
+        [controller] * count, signals
+
+
+@needs_cc
+def test_lanes_state_feedback_loop(tmp_path, monkeypatch) -> None:
+    """A state-feedback family (LQR, Kalman filter, limits) batches like the PID."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    loops = _lqr_loops(5)
+    monkeypatch.setattr(batch_rollout, "_compiled_each", None)  # the lanes, not each alone
+    batched = simulate_batch(*loops, evaluator="c")
+    assert {r.backend for r in batched} == {"c"}
+    _assert_as_alone(batched, loops, "c", 1e9)
+
+
+def test_lanes_without_compiler_fall_back_to_the_batch_axis(tmp_path, monkeypatch) -> None:
+    """CC naming no binary: the NumPy batch axis runs, the same numbers, the note says why."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    batch_rollout._lane_scan.cache_clear()
+    engine._c_scan.cache_clear()
+    try:
+        pipelines = [compile_experiment(_mc(i)) for i in range(3)]
+        loops = _loops(pipelines)
+        batched = simulate_batch(*loops, divergence_limit=1e6, evaluator="c")
+        for result in batched:
+            assert result.backend == "numpy-batch"
+            assert result.backend_note.startswith("backend c fell back to the NumPy batch axis")
+            assert "no C compiler" in result.backend_note
+        _assert_as_alone(batched, loops, "vm", 1e6)
+    finally:
+        batch_rollout._lane_scan.cache_clear()
+        engine._c_scan.cache_clear()
+
+
+@needs_cc
+def test_lanes_without_lane_form_run_each_loop_in_c(tmp_path, monkeypatch) -> None:
+    """An operation the lanes cannot write (multiplication, removed here): each loop runs
+    the compiled C loop alone, backend c, the same numbers."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    monkeypatch.delitem(native_lanes._BINARY, "MUL")
+    batch_rollout._lane_scan.cache_clear()
+    try:
+        loops = _loops([compile_experiment(_mc(i)) for i in range(3)])
+        batched = simulate_batch(*loops, divergence_limit=1e6, evaluator="c")
+        assert {(r.backend, r.backend_note) for r in batched} == {("c", None)}
+        _assert_as_alone(batched, loops, "c", 1e6)
+    finally:
+        batch_rollout._lane_scan.cache_clear()
+
+
+@pytest.mark.parametrize("family", [name for name, c in FAMILIES.items() if c.traceable])
+def test_every_traceable_family_has_a_lane_form(family) -> None:
+    """The period of each traceable family of the contract uses only operations the lanes
+    write (no C is compiled here: the instruction list is read)."""
+    controller = FAMILIES[family]
+    plant, x0, n_inputs, n_outputs, _ = contract_loop(controller)
+    signals = contract_signals(20, plant.h, n_inputs, n_outputs)
+    if getattr(controller, "reads_reference_derivatives", False):
+        signals = signals.with_derivatives()
+    template, key, _ = engine.rollout_structure(plant, controller)
+    layout, _ = engine.loop_layout(plant, controller, signals)
+    n_state = engine._initial_state(plant, x0, controller, signals).size
+    period = engine._period_function(key, template, layout, n_state)
+    body, why = native_lanes._body(period, batch_rollout._input_sources(layout),
+                                   layout.n_inputs, 2)
+    assert body is not None, why
+
+
+@needs_cc
+def test_lane_operations_equal_casadi(tmp_path, monkeypatch) -> None:
+    """Every operation with a lane form on ordinary and special operands (±0, ±inf, NaN)
+    equals CasADi's virtual machine, lane by lane (NaN where it gives NaN)."""
+    import casadi as ca
+
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    x, w, p = ca.SX.sym("x", 1), ca.SX.sym("w", 1), ca.SX.sym("p", 2)
+    u, v = p[0], p[1]
+    binary = [*native_lanes._BINARY, *native_lanes._BINARY_LIBM]
+    unary = [*native_lanes._UNARY, *native_lanes._UNARY_LIBM]
+    values = ([ca.SX.binary(getattr(ca, f"OP_{name}"), u, v) for name in binary]
+              + [ca.SX.unary(getattr(ca, f"OP_{name}"), u) for name in unary]
+              + [u**2.5, u * 0 + 0.25, w * (-np.inf), w + np.nan])  # CONSTPOW and constants
+    step = ca.Function("ops", [x, w, p], [x + w, ca.vertcat(*values), x])
+    used = {step.instruction_id(k) for k in range(step.n_instructions())}
+    assert {getattr(ca, f"OP_{name}") for name in binary + unary} - used <= {ca.OP_ASSIGN}
+    scan, why = native_lanes.compile_lanes(step, [(0, 0, 0)], 1, 0)
+    assert scan is not None, why
+    special = [0.0, -0.0, 1.5, -2.25, 0.5, np.inf, -np.inf, np.nan, 3.0, -0.75]
+    params = np.array([(a, b) for a in special for b in special[::3]])
+    n = len(params)
+    signal = np.ones((1, 1))
+    a, b, _ = scan(np.zeros((n, 1)), [[signal]] * n, params, 1e9, 1)
+    with np.errstate(all="ignore"):
+        expected = np.hstack([np.asarray(step(0.0, 1.0, row)[1]) for row in params]).T
+    np.testing.assert_array_equal(a[:, 0, :], expected)
+    np.testing.assert_array_equal(b[:, 0, 0], np.zeros(n))

@@ -1,0 +1,270 @@
+"""One CasADi period function rolled out for many variants at once, in lane-batched C.
+
+From the instruction list of an SX Function (x, w, p) -> (x⁺, a, b) ctrlrun writes C in
+which every work variable is a vector over a block of variants (GCC/Clang vector
+extension: ``v5 = v3 * v4;`` on 4 doubles with AVX, 2 with SSE2) and every instruction
+one vector operation:
+the compiler vectorises across variants, and the variants' independent dependency
+chains overlap where one variant's chain leaves the processor waiting. An outer loop
+runs over blocks of variants, an inner one over periods. Each lane evaluates exactly
+the C expression CasADi's own code generator writes for the instruction (the same libm
+calls, no contraction into fused multiply-adds), so a variant's numbers equal the
+scalar compiled loop's (``ctrlrun.sim.native``) bit for bit. The library is built and
+cached by ``native.load_function``. Every output of ``a`` and the first rows of ``b``
+are watched in the loop: a variant whose value left ``±limit`` or became non-finite is
+flagged, so that only those need a closer look.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ctrlrun.sim.native import load_function
+
+__all__ = ["LaneScan", "compile_lanes", "vector_width"]
+
+#: lanes(x0s, signals, params, limit, periods) -> (a, b, flagged): see compile_lanes.
+LaneScan = Callable[[np.ndarray, Sequence[Sequence[np.ndarray]], np.ndarray, float, int],
+                    tuple[np.ndarray, np.ndarray, np.ndarray]]
+_SYMBOL = "ctrlrun_lanes"
+
+# Each operation as CasADi's code generator prints it (casadi/core/calculus.hpp, C99)
+# but on vectors of the GCC/Clang vector extension (V of doubles, M the matching 64-bit
+# integers, a comparison gives M of -1 or 0): arithmetic is IEEE per lane as in scalar
+# C; comparisons and logic give 0. or 1. (B2D); a select is done on the bits (SEL).
+# fmin and fmax are the selects glibc computes (the other operand when one is NaN, the
+# first when equal); fabs clears the sign bit as fabs does. Functions of libm run per lane.
+_BINARY = {
+    "ADD": "{x}+{y}", "SUB": "{x}-{y}", "MUL": "{x}*{y}", "DIV": "{x}/{y}",
+    "LT": "B2D({x}<{y})", "LE": "B2D({x}<={y})", "EQ": "B2D({x}=={y})",
+    "NE": "B2D({x}!={y})", "AND": "B2D(({x}!=ZERO)&({y}!=ZERO))",
+    "OR": "B2D(({x}!=ZERO)|({y}!=ZERO))", "IF_ELSE_ZERO": "(V)(((M)({x}!=ZERO))&(M){y})",
+    "FMIN": "SEL(({x}<={y})|({y}!={y}),{x},{y})", "FMAX": "SEL(({x}>={y})|({y}!={y}),{x},{y})",
+}
+_BINARY_LIBM = {"POW": "pow", "CONSTPOW": "pow", "ATAN2": "atan2", "FMOD": "fmod",
+                "REMAINDER": "remainder", "COPYSIGN": "copysign", "HYPOT": "hypot"}
+_UNARY = {
+    "ASSIGN": "{x}", "NEG": "-{x}", "TWICE": "TWO*{x}", "INV": "ONE/{x}", "SQ": "{x}*{x}",
+    "NOT": "B2D({x}==ZERO)", "FABS": "(V)((M){x}&ABS)",
+    "SIGN": "SEL({x}<ZERO,-ONE,SEL({x}>ZERO,ONE,{x}))",
+}
+_UNARY_LIBM = {name.upper(): name for name in (
+    "sqrt", "exp", "log", "sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh",
+    "tanh", "asinh", "acosh", "atanh", "floor", "ceil", "erf", "log1p", "expm1")}
+
+_TEMPLATE = """#include <math.h>
+#define L {lanes}
+typedef double V __attribute__((vector_size(8 * L)));
+typedef long long M __attribute__((vector_size(8 * L)));
+#define B2D(m) ((V)((M)(m) & (M)ONE))
+#define SEL(m, a, b) ((V)(((M)(m) & (M)(a)) | (~(M)(m) & (M)(b))))
+void ctrlrun_lanes(long long n_blocks, long long n, long long n_samples, const double* x0,
+                   const double* const* sources, const double* p, double* a, double* b,
+                   double limit, unsigned char* flagged) {{
+  const V ZERO = {zero}, ONE = {one}, TWO = {two}, LIMIT = {limit};
+  const M ABS = {abs};
+  long long blk, k, c[{substeps}];
+  int i, j;
+  for (blk = 0; blk < n_blocks; ++blk) {{
+    V x[{nx}], xn[{nx}], pv[{np}], {work};
+    M bad = {{0}};
+    const double* in[{n_sources}][L];
+    double *oa[L], *ob[L];
+    for (j = 0; j < L; ++j) {{
+      long long variant = blk * L + j;
+      for (i = 0; i < {nx_real}; ++i) x[i][j] = x0[variant * {nx_real} + i];
+      for (i = 0; i < {np_real}; ++i) pv[i][j] = p[variant * {np_real} + i];
+      for (i = 0; i < {n_sources}; ++i) in[i][j] = sources[variant * {n_sources} + i];
+      oa[j] = a + variant * n * {na};
+      ob[j] = b + variant * n * {nb};
+    }}
+    for (k = 0; k < n; ++k) {{
+      for (i = 0; i < {substeps}; ++i)  /* the last sample held past the end */
+        c[i] = k * {substeps} + i < n_samples ? k * {substeps} + i : n_samples - 1;
+{body}
+      for (i = 0; i < {nx_real}; ++i) x[i] = xn[i];
+    }}
+    for (j = 0; j < L; ++j) flagged[blk * L + j] = bad[j] != 0;
+  }}
+}}
+"""
+
+
+def vector_width() -> tuple[int, list[str]]:
+    """Variants a block evaluates together and the compiler flags for it: 4 with AVX
+    where this x86 processor has it (its vector of doubles; 1.4× faster than SSE2 here,
+    measured), else 2 (SSE2 or NEON, every x86-64 and arm64). The flag is part of the
+    library's cache name, so a processor without AVX never loads that library."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return 2, []
+    flags = next((line.split(":", 1)[1].split() for line in info.splitlines()
+                  if line.startswith("flags")), [])
+    return (4, ["-mavx"]) if "avx" in flags else (2, [])
+
+
+def _broadcast(value: str, lanes: int) -> str:
+    """A vector initializer of ``value`` in every lane."""
+    return "{" + ", ".join([value] * lanes) + "}"
+
+
+def compile_lanes(step: Any, sources: Sequence[tuple[int, int, int]], substeps: int,
+                  watched_b_rows: int) -> tuple[LaneScan | None, str | None]:
+    """``step``, an SX Function (x, w, p) -> (x⁺, a, b) of dense columns, as a
+    :data:`LaneScan`, or (None, why not: an operation without a lane form, no compiler,
+    a failed build).
+
+    Entry i of a period's w is read in place from a variant's signal arrays: entry i is
+    ``sources[i]`` = (array, row, step), the sample ``k·substeps + step`` of that row in
+    period k (the last sample held past the end). The scan takes x0s (variants, nx), per
+    variant its signal arrays (each float64, C-ordered, one column per sample), params
+    (variants, np), the limit and the number of periods; it returns a (variants, periods,
+    na), b (variants, periods, nb) — each variant's block contiguous, its period k at
+    [k] — and ``flagged`` (variants,), True where a value of a or of b's first
+    ``watched_b_rows`` rows left ±limit or was not finite.
+    """
+    lanes, flags = vector_width()
+    body, why = _body(step, sources, watched_b_rows, lanes)
+    if body is None:
+        return None, why
+    sizes = [step.nnz_in(i) for i in range(3)] + [step.nnz_out(1), step.nnz_out(2)]
+    work = ", ".join(f"v{i}" for i in range(max(1, _work_size(step))))
+    n_sources = 1 + max((array for array, _, _ in sources), default=0)
+    source = _TEMPLATE.format(
+        lanes=lanes, zero=_broadcast("0.", lanes), one=_broadcast("1.", lanes),
+        two=_broadcast("2.", lanes), limit=_broadcast("limit", lanes),
+        abs=_broadcast("0x7fffffffffffffffLL", lanes), substeps=substeps,
+        n_sources=n_sources, nx=max(1, sizes[0]), nx_real=sizes[0], np=max(1, sizes[2]),
+        np_real=sizes[2], work=work, na=sizes[3], nb=sizes[4], body=body)
+    function, failure = load_function(f"{step.name()}_lanes", source, ["-O3", *flags], _SYMBOL)
+    if function is None:
+        return None, failure
+    function.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_longlong,
+                         *[ctypes.c_void_p] * 5, ctypes.c_double, ctypes.c_void_p]
+    function.restype = None
+    rows = [1 + max((row for array, row, _ in sources if array == i), default=-1)
+            for i in range(n_sources)]
+    return functools.partial(_run, function, lanes, tuple(sizes), tuple(rows)), None
+
+
+def _body(step: Any, sources: Sequence[tuple[int, int, int]], watched_b_rows: int,
+          lanes: int) -> tuple[str | None, str]:
+    """The C of one period over the lanes, or (None, the operation it cannot write)."""
+    import casadi as ca
+
+    names = {getattr(ca, name): name[3:] for name in dir(ca) if name.startswith("OP_")}
+    lines = []
+    for k in range(step.n_instructions()):
+        op = names.get(step.instruction_id(k), str(step.instruction_id(k)))
+        inputs, outputs = step.instruction_input(k), step.instruction_output(k)
+        target = f"v{outputs[0]}"
+        x, y = (f"v{i}" for i in [*inputs, 0, 0][:2])
+        if op == "INPUT":
+            argument, nz = inputs
+            if argument == 1:
+                array, row, at = sources[nz]
+                lines.append(f"for (j = 0; j < L; ++j) "
+                             f"{target}[j] = in[{array}][j][{row} * n_samples + c[{at}]];")
+                continue
+            value = ("x", "", "pv")[argument] + f"[{nz}]"
+        elif op == "OUTPUT":
+            lines.append(_output(outputs[0], outputs[1], x, step, watched_b_rows))
+            continue
+        elif op == "CONST":
+            value = "(V)" + _broadcast(_constant(step.instruction_constant(k)), lanes)
+        elif op in _BINARY:
+            value = _BINARY[op].format(x=x, y=y)
+        elif op in _UNARY:
+            value = _UNARY[op].format(x=x)
+        elif op in _BINARY_LIBM or op in _UNARY_LIBM:
+            call = (f"{_BINARY_LIBM[op]}({x}[j], {y}[j])" if op in _BINARY_LIBM
+                    else f"{_UNARY_LIBM[op]}({x}[j])")
+            lines.append(f"for (j = 0; j < L; ++j) {target}[j] = {call};")
+            continue
+        else:
+            return None, f"the period uses CasADi operation {op}, which has no lane form"
+        lines.append(f"{target} = {value};")
+    return "\n".join("      " + line for line in lines), ""
+
+
+def _output(argument: int, nz: int, value: str, step: Any, watched_b_rows: int) -> str:
+    """The C that writes the vector ``value`` to output ``argument`` at nonzero ``nz``
+    (and watches it, for a and b's first rows)."""
+    if argument == 0:
+        return f"xn[{nz}] = {value};"
+    name = ("oa", "ob")[argument - 1]
+    store = f"for (j = 0; j < L; ++j) {name}[j][k * {step.nnz_out(argument)} + {nz}] = {value}[j];"
+    if argument == 1 or nz < watched_b_rows:
+        store += f" bad |= ~((V)((M){value} & ABS) <= LIMIT);"
+    return store
+
+
+def _constant(value: float) -> str:
+    """A double constant as exact C (the shortest repr rounds back to the same bits)."""
+    if math.isnan(value):
+        return "NAN"
+    if math.isinf(value):
+        return "INFINITY" if value > 0 else "-INFINITY"
+    return repr(float(value))
+
+
+def _work_size(step: Any) -> int:
+    """Work variables the instructions use (one more than the largest index)."""
+    import casadi as ca
+
+    largest = -1
+    for k in range(step.n_instructions()):
+        op = step.instruction_id(k)
+        if op != ca.OP_OUTPUT:
+            largest = max(largest, step.instruction_output(k)[0])
+    return largest + 1
+
+
+def _run(function: Any, lanes: int, sizes: tuple[int, ...], rows: tuple[int, ...],
+         x0s: np.ndarray, signals: Sequence[Sequence[np.ndarray]], params: np.ndarray,
+         limit: float, n_periods: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every variant's rollout through ``function``, padded to whole blocks by repeating
+    the last variant (its copies' outputs dropped)."""
+    n_variants = len(signals)
+    n_samples = signals[0][0].shape[1]
+    pointers = []
+    for arrays in signals:
+        for array, needed in zip(arrays, rows, strict=True):
+            if (array.dtype != np.float64 or not array.flags.c_contiguous
+                    or array.ndim != 2 or array.shape[1] != n_samples
+                    or array.shape[0] < needed):
+                raise ValueError(f"lanes: a signal must be float64, C-ordered, of at least "
+                                 f"{needed} rows of {n_samples} samples: got {array.dtype} "
+                                 f"{array.shape}")  # C reads raw memory
+            pointers.append(array.ctypes.data)
+    n_blocks = -(-n_variants // lanes)
+    padded = n_blocks * lanes
+    extra = padded - n_variants
+    x0s = _rows(x0s, sizes[0], n_variants, extra)
+    params = _rows(params, sizes[2], n_variants, extra)
+    pointers += pointers[-len(rows):] * extra
+    table = np.array(pointers, dtype=np.uintp)
+    a = np.empty((padded, n_periods, sizes[3]))
+    b = np.empty((padded, n_periods, sizes[4]))
+    flagged = np.zeros(padded, dtype=np.uint8)
+    function(n_blocks, n_periods, n_samples, x0s.ctypes.data, table.ctypes.data,
+             params.ctypes.data, a.ctypes.data, b.ctypes.data, float(limit),
+             flagged.ctypes.data)
+    return a[:n_variants], b[:n_variants], flagged[:n_variants].astype(bool)
+
+
+def _rows(array: np.ndarray, width: int, n_variants: int, extra: int) -> np.ndarray:
+    """(variants + extra, width) float64 C-contiguous, the last row repeated (checked:
+    C reads raw memory)."""
+    array = np.ascontiguousarray(array, dtype=np.float64)
+    if array.shape != (n_variants, width):
+        raise ValueError(f"lanes: expected shape {(n_variants, width)}, got {array.shape}")
+    return np.concatenate([array, np.repeat(array[-1:], extra, axis=0)]) if extra else array
