@@ -162,6 +162,7 @@ def _body(step: Any, sources: Sequence[tuple[int, int, int]], watched_b_rows: in
 
     names = {getattr(ca, name): name[3:] for name in dir(ca) if name.startswith("OP_")}
     lines = []
+    written: set[tuple[int, int]] = set()
     for k in range(step.n_instructions()):
         op = names.get(step.instruction_id(k), str(step.instruction_id(k)))
         inputs, outputs = step.instruction_input(k), step.instruction_output(k)
@@ -177,6 +178,7 @@ def _body(step: Any, sources: Sequence[tuple[int, int, int]], watched_b_rows: in
             value = ("x", "", "pv")[argument] + f"[{nz}]"
         elif op == "OUTPUT":
             lines.append(_output(outputs[0], outputs[1], x, step, watched_b_rows))
+            written.add((outputs[0], outputs[1]))
             continue
         elif op == "CONST":
             value = "(V)" + _broadcast(_constant(step.instruction_constant(k)), lanes)
@@ -192,6 +194,9 @@ def _body(step: Any, sources: Sequence[tuple[int, int, int]], watched_b_rows: in
         else:
             return None, f"the period uses CasADi operation {op}, which has no lane form"
         lines.append(f"{target} = {value};")
+    expected = {(argument, nz) for argument in range(3) for nz in range(step.nnz_out(argument))}
+    if written != expected:  # np.empty would show through
+        return None, "the period leaves an output entry unwritten"
     return "\n".join("      " + line for line in lines), ""
 
 
