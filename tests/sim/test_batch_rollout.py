@@ -232,3 +232,22 @@ def test_lane_operations_equal_casadi(tmp_path, monkeypatch) -> None:
         expected = np.hstack([np.asarray(step(0.0, 1.0, row)[1]) for row in params]).T
     np.testing.assert_array_equal(a[:, 0, :], expected)
     np.testing.assert_array_equal(b[:, 0, 0], np.zeros(n))
+
+
+def test_parameter_values_as_rollout_structure() -> None:
+    """The stacked values equal ``rollout_structure``'s of each loop; a loop with another
+    nonzero pattern, another controller setting or another delay is another structure."""
+    pipelines = [compile_experiment(_mc(i)) for i in range(4)]
+    plants, _, controllers, _ = _loops(pipelines)
+    values = batch_rollout.parameter_values(plants, controllers)
+    for row, plant, controller in zip(values, plants, controllers, strict=True):
+        np.testing.assert_array_equal(row, engine.rollout_structure(plant, controller)[2])
+    Phi = plants[2].Phi.copy()
+    Phi[0, 1] = 0.0
+    sparser = [*plants[:2], dataclasses.replace(plants[2], Phi=Phi), plants[3]]
+    assert not same_structure(sparser, controllers)
+    other = [*controllers[:3], dataclasses.replace(controllers[3], anti_windup="back_calculation")]
+    assert not same_structure(plants, other)
+    delayed_plant = dataclasses.replace(plants[1], delay_steps=1)
+    assert not same_structure([plants[0], delayed_plant], controllers[:2])
+    assert same_structure(plants, [dataclasses.replace(c, kp=2 * c.kp) for c in controllers])
