@@ -162,16 +162,15 @@ def simulate_batch(
         name: np.array([float(getattr(c, name)) for c in controllers])
         for name in controllers[0].parameters})
     n = len(plants)
-    steps = np.empty((layout.step_outputs * layout.substeps, n_periods, n))
-    periods = np.empty((layout.period_outputs, n_periods, n))
+    # Variant-major, as the lanes write them: each period's columns go to every
+    # variant's block at once (a transpose of the whole afterwards takes several times as long).
+    steps = np.empty((n, n_periods, layout.step_outputs * layout.substeps))
+    periods = np.empty((n, n_periods, layout.period_outputs))
     with np.errstate(all="ignore"):  # a diverging variant runs on to inf; it is reported
         for k in range(n_periods):
-            state, steps[:, k], periods[:, k] = _period(plant, controller, layout, state,
-                                                        inputs[:, k], BATCH)
-    # One pass puts each variant's columns together (slicing the batch axis per variant
-    # would gather strided memory once per variant and per use).
-    steps = np.ascontiguousarray(steps.transpose(2, 1, 0))
-    periods = np.ascontiguousarray(periods.transpose(2, 1, 0))
+            state, recorded, held = _period(plant, controller, layout, state, inputs[:, k],
+                                            BATCH)
+            steps[:, k], periods[:, k] = recorded.T, held.T
     flagged = _outside(steps, periods, layout.n_inputs, divergence_limit)
     return _trajectories(signals, layout, steps, periods, flagged, divergence_limit,
                          BATCH.name, note)
@@ -180,10 +179,13 @@ def simulate_batch(
 def _outside(steps: np.ndarray, periods: np.ndarray, n_inputs: int, limit: float
              ) -> np.ndarray:
     """(variants,) True where a recorded step value or an input left ±limit or is not
-    finite (NaN fails the comparison): one pass over the (variants, periods, rows)
-    arrays."""
-    inside = np.abs(steps) <= limit
-    return ~(inside.all(axis=(1, 2)) & (np.abs(periods[:, :, :n_inputs]) <= limit).all(axis=(1, 2)))
+    finite: each variant's largest and smallest value (NaN propagates, and fails the
+    comparison), no temporary array."""
+    def largest(values: np.ndarray) -> np.ndarray:
+        return np.maximum(values.max(axis=(1, 2), initial=-np.inf),
+                          -values.min(axis=(1, 2), initial=np.inf))
+
+    return ~((largest(steps) <= limit) & (largest(periods[:, :, :n_inputs]) <= limit))
 
 
 def _trajectories(signals: Sequence[SampledSignals], layout: _Layout, steps: np.ndarray,
