@@ -124,10 +124,10 @@ def test_lanes_equal_each_loop_alone(tmp_path, monkeypatch) -> None:
     _assert_as_alone(simulate_batch(*loops, divergence_limit=1e6), loops, "vm", 1e6)
 
 
-def _lqr_loops(count: int):
-    """The contract's LQR with a Kalman filter and ±1 limits on 1/(s² + a s + 1) with a
-    30 ms dead time, a varying; references of different amplitudes."""
-    controller = FAMILIES["lqr-kalman-limits"]
+def _lqr_loops(count: int, family: str):
+    """A state-feedback family of the contract on 1/(s² + a s + 1) with a 30 ms dead
+    time, a varying; references of different amplitudes."""
+    controller = FAMILIES[family]
     plants = [discretize(from_transfer_function([1.0], [1.0, 0.8 + 0.1 * i, 1.0], 0.03), 0.005)
               for i in range(count)]
     t = np.arange(400) * 0.005
@@ -135,15 +135,16 @@ def _lqr_loops(count: int):
                               d_in=np.zeros((1, t.size)), d_out=np.zeros((1, t.size)),
                               noise=np.zeros((1, t.size)), r_before=np.zeros(1))
                for i in range(count)]
-    return plants, [p.x0 if hasattr(p, "x0") else np.zeros(2) for p in plants], \
-        [controller] * count, signals
+    return plants, [np.zeros(2)] * count, [controller] * count, signals
 
 
 @needs_cc
-def test_lanes_state_feedback_loop(tmp_path, monkeypatch) -> None:
-    """A state-feedback family (LQR, Kalman filter, limits) batches like the PID."""
+@pytest.mark.parametrize("family", ["lqr", "lqr-kalman-limits"])
+def test_lanes_state_feedback_loop(family, tmp_path, monkeypatch) -> None:
+    """State feedback (measuring the plant state; or a Kalman filter and limits) batches
+    like the PID."""
     monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
-    loops = _lqr_loops(5)
+    loops = _lqr_loops(5, family)
     monkeypatch.setattr(batch_rollout, "_compiled_each", None)  # the lanes, not each alone
     batched = simulate_batch(*loops, evaluator="c")
     assert {r.backend for r in batched} == {"c"}
