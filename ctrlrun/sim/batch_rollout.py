@@ -1,14 +1,17 @@
-"""Many loops of one structure rolled out at once, the variants along a NumPy batch axis.
+"""Many loops of one structure rolled out at once, the variants along a batch axis.
 
-The period is the engine's own (``engine._period``), evaluated with NumPy on arrays whose
-last axis is the variant: a state is (entries, variants), a gain is (variants,), a plant
-matrix (rows, columns, variants). One Python loop over the periods serves every variant,
-so a 1000-variant Monte Carlo costs about what one Python-loop run costs. Where the
-experiments ask for the compiled C rollout, each loop runs that (one library serves
-them all) and the batch axis is not needed. The loops must
-share their structure (``engine.rollout_structure``: the same controller settings but
-the gains, the same plant nonzero pattern, sample times and grid); their values, initial
-states and signals may all differ.
+With ``evaluator="c"`` the traced period runs as lane-batched C (``native_lanes``): one
+call rolls out every variant, bit for bit as the compiled loop of each alone, and flags
+those whose values left the divergence limit, so that only they go through the
+engine's checks. Otherwise (or where C does not build) the period is the engine's own
+(``engine._period``), evaluated with NumPy on arrays whose last axis is the variant: a
+state is (entries, variants), a gain is (variants,), a plant matrix (rows, columns,
+variants); one Python loop over the periods serves every variant. Both write each
+variant's columns into one contiguous block, and its Trajectory is made of views of it.
+The loops must share their structure (``engine.rollout_structure``: the same controller
+settings but the gains, the same plant nonzero pattern, sample times and grid; checked
+by :func:`same_structure` on the stacked matrices, without a key per loop); their
+values, initial states and signals may all differ.
 """
 
 from __future__ import annotations

@@ -6,7 +6,9 @@ compiler (``$CC``, else ``cc``, ``gcc`` or ``clang`` on ``PATH``) builds both in
 library, called through ctypes once per chunk of columns. (CasADi's own ``mapaccum`` of
 the step, compiled and called through its buffer interface, gives the same numbers but
 takes about 15 % longer a step and a call from Python per block.) The library is named by
-the SHA-256 of the source, the compiler command, its flags and the compiler binary (size,
+the SHA-256 of the source, the compiler command, its flags (always ``-ffp-contract=off``:
+no fused multiply-add, so that the numbers are the virtual machine's on every processor)
+and the compiler binary (size,
 mtime), so it is compiled once per machine and every later run, in any process, loads
 it. It is written to a temporary file in the cache folder and renamed into place, so a
 reader never sees half a file and concurrent runs at worst compile twice; nothing in the
@@ -16,6 +18,7 @@ Cache folder: ``$CTRLRUN_CACHE_DIR``, else ``$XDG_CACHE_HOME/ctrlrun``, else
 ``~/.cache/ctrlrun``; the libraries live in its ``c/`` subfolder as ``<name>-<hash>.so``.
 When no compiler is found or the compile fails, :func:`compile_scan` returns the reason
 instead of a loop — the caller runs the virtual machine and says why.
+:func:`load_function` is that build and cache for any C source (``native_lanes`` uses it).
 """
 
 from __future__ import annotations
