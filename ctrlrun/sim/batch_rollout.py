@@ -29,6 +29,7 @@ from ctrlrun.sim.engine import (
     Evaluator,
     SampledPlant,
     Trajectory,
+    _c_scan,
     _initial_state,
     _Layout,
     _period,
@@ -223,7 +224,10 @@ def _compiled(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
     n_state = _initial_state(plants[0], x0s[0], controllers[0], signals[0]).size
     scan, why = _lane_scan(key, template, layout, n_state)
     if scan is None or values is None:
-        return _compiled_each(plants, x0s, controllers, signals, limit), why
+        alone, failure = _c_scan(key, template, layout, n_state)  # built once, cached
+        if alone is None:
+            return None, failure or ""
+        return _compiled_each(plants, x0s, controllers, signals, limit), why or ""
     states = np.array(_initial_states(plants, x0s, controllers, signals))
     arrays = [[_c_ordered(s.r), _c_ordered(s.noise), _c_ordered(s.d_in), _c_ordered(s.d_out)]
               for s in signals]
