@@ -252,3 +252,12 @@ def test_parameter_values_as_rollout_structure() -> None:
     delayed_plant = dataclasses.replace(plants[1], delay_steps=1)
     assert not same_structure([plants[0], delayed_plant], controllers[:2])
     assert same_structure(plants, [dataclasses.replace(c, kp=2 * c.kp) for c in controllers])
+
+
+@needs_cc
+def test_lanes_fractional_delay(tmp_path, monkeypatch) -> None:
+    """A fractional dead time (Γ1 and the input register) in the lanes as alone."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(batch_rollout, "_compiled_each", None)  # the lanes, not each alone
+    loops = _loops([compile_experiment(delayed(1.0 + 0.5 * i, 2.0 - 0.4 * i)) for i in range(3)])
+    _assert_as_alone(simulate_batch(*loops, divergence_limit=1e6, evaluator="c"), loops, "c", 1e6)
