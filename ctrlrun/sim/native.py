@@ -38,7 +38,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CACHE_ENV", "Scan", "cache_folder", "compile_scan", "find_compiler", "load_function"]
+__all__ = ["CACHE_ENV", "Scan", "cache_folder", "compile_scan", "find_compiler", "load_function",
+           "optimisation"]
 
 #: scan(x, w, p, a, b): the step over every column of w, x updated in place.
 Scan = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
@@ -118,13 +119,17 @@ def compile_scan(step: Any) -> tuple[Scan | None, str | None]:
         sz_iw=max(1, step.sz_iw()), sz_w=max(1, step.sz_w()), nx=sizes[0],
         nx_alloc=max(1, sizes[0]), nw=sizes[1],
         na=sizes[3], nb=sizes[4])
-    level = "-O1" if len(source) > _LARGE_SOURCE_CHARS else "-O2"
-    loop, failure = load_function(step.name(), source, [level], _SCAN_SYMBOL)
+    loop, failure = load_function(step.name(), source, [optimisation(source)], _SCAN_SYMBOL)
     if loop is None:
         return None, failure
     loop.argtypes = [ctypes.c_longlong, *[ctypes.c_void_p] * 5]
     loop.restype = None
     return functools.partial(_scan, loop, sizes), None
+
+
+def optimisation(source: str, level: str = "-O2") -> str:
+    """``level``, or -O1 for a large source (``_LARGE_SOURCE_CHARS``: the compile time)."""
+    return "-O1" if len(source) > _LARGE_SOURCE_CHARS else level
 
 
 def load_function(name: str, source: str, flags: list[str], symbol: str

@@ -3,10 +3,10 @@
 From the instruction list of an SX Function (x, w, p) -> (x⁺, a, b) ctrlrun writes C in
 which every work variable is a vector over a block of variants (GCC/Clang vector
 extension: ``v5 = v3 * v4;`` on 4 doubles with AVX, 2 with SSE2) and every instruction
-one vector operation:
-the compiler vectorises across variants, and the variants' independent dependency
-chains overlap where one variant's chain leaves the processor waiting. An outer loop
-runs over blocks of variants, an inner one over periods. Each lane evaluates exactly
+one vector operation, so that one instruction serves a block of variants (loops of
+scalars over the block were left unvectorised by GCC 12). An outer loop runs over
+blocks of variants, an inner one over periods; a variant's signals are read in place
+and its outputs written to its own contiguous block. Each lane evaluates exactly
 the C expression CasADi's own code generator writes for the instruction (the same libm
 calls, no contraction into fused multiply-adds), so a variant's numbers equal the
 scalar compiled loop's (``ctrlrun.sim.native``) bit for bit. The library is built and
@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ctrlrun.sim.native import load_function
+from ctrlrun.sim.native import load_function, optimisation
 
 __all__ = ["LaneScan", "compile_lanes", "vector_width"]
 
@@ -144,7 +144,8 @@ def compile_lanes(step: Any, sources: Sequence[tuple[int, int, int]], substeps: 
         abs=_broadcast("0x7fffffffffffffffLL", lanes), substeps=substeps,
         n_sources=n_sources, nx=max(1, sizes[0]), nx_real=sizes[0], np=max(1, sizes[2]),
         np_real=sizes[2], work=work, na=sizes[3], nb=sizes[4], body=body)
-    function, failure = load_function(f"{step.name()}_lanes", source, ["-O3", *flags], _SYMBOL)
+    level = optimisation(source, "-O3")
+    function, failure = load_function(f"{step.name()}_lanes", source, [level, *flags], _SYMBOL)
     if function is None:
         return None, failure
     function.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_longlong,
