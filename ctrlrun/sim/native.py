@@ -6,7 +6,9 @@ compiler (``$CC``, else ``cc``, ``gcc`` or ``clang`` on ``PATH``) builds both in
 library, called through ctypes once per chunk of columns. (CasADi's own ``mapaccum`` of
 the step, compiled and called through its buffer interface, gives the same numbers but
 takes about 15 % longer a step and a call from Python per block.) The library is named by
-the SHA-256 of the source, the compiler command, its flags and the compiler binary (size,
+the SHA-256 of the source, the compiler command, its flags (always ``-ffp-contract=off``:
+no fused multiply-add, so that the numbers are the virtual machine's on every processor)
+and the compiler binary (size,
 mtime), so it is compiled once per machine and every later run, in any process, loads
 it. It is written to a temporary file in the cache folder and renamed into place, so a
 reader never sees half a file and concurrent runs at worst compile twice; nothing in the
@@ -16,6 +18,7 @@ Cache folder: ``$CTRLRUN_CACHE_DIR``, else ``$XDG_CACHE_HOME/ctrlrun``, else
 ``~/.cache/ctrlrun``; the libraries live in its ``c/`` subfolder as ``<name>-<hash>.so``.
 When no compiler is found or the compile fails, :func:`compile_scan` returns the reason
 instead of a loop — the caller runs the virtual machine and says why.
+:func:`load_function` is that build and cache for any C source (``native_lanes`` uses it).
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CACHE_ENV", "Scan", "cache_folder", "compile_scan", "find_compiler"]
+__all__ = ["CACHE_ENV", "Scan", "cache_folder", "compile_scan", "find_compiler", "load_function",
+           "optimisation"]
 
 #: scan(x, w, p, a, b): the step over every column of w, x updated in place.
 Scan = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
@@ -107,9 +111,6 @@ def compile_scan(step: Any) -> tuple[Scan | None, str | None]:
     """
     import casadi as ca
 
-    command, compiler = find_compiler()
-    if command is None:
-        return None, compiler
     generator = ca.CodeGenerator(f"{step.name()}.c", {"with_header": False})
     generator.add(step)
     sizes = (step.nnz_in(0), step.nnz_in(1), step.nnz_in(2), step.nnz_out(1), step.nnz_out(2))
@@ -118,19 +119,37 @@ def compile_scan(step: Any) -> tuple[Scan | None, str | None]:
         sz_iw=max(1, step.sz_iw()), sz_w=max(1, step.sz_w()), nx=sizes[0],
         nx_alloc=max(1, sizes[0]), nw=sizes[1],
         na=sizes[3], nb=sizes[4])
-    flags = ["-O1" if len(source) > _LARGE_SOURCE_CHARS else "-O2", "-fPIC", "-shared"]
-    path = _library_path(step.name(), source, command, flags)
+    loop, failure = load_function(step.name(), source, [optimisation(source)], _SCAN_SYMBOL)
+    if loop is None:
+        return None, failure
+    loop.argtypes = [ctypes.c_longlong, *[ctypes.c_void_p] * 5]
+    loop.restype = None
+    return functools.partial(_scan, loop, sizes), None
+
+
+def optimisation(source: str, level: str = "-O2") -> str:
+    """``level``, or -O1 for a large source (``_LARGE_SOURCE_CHARS``: the compile time)."""
+    return "-O1" if len(source) > _LARGE_SOURCE_CHARS else level
+
+
+def load_function(name: str, source: str, flags: list[str], symbol: str
+                  ) -> tuple[Any | None, str]:
+    """The function ``symbol`` of ``source`` compiled with ``flags`` (plus IEEE-exact
+    ``-ffp-contract=off``: no fused multiply-add, the virtual machine's roundings),
+    from the cache or built into it; or (None, why not)."""
+    command, compiler = find_compiler()
+    if command is None:
+        return None, compiler
+    flags = [*flags, "-ffp-contract=off", "-fPIC", "-shared"]
+    path = _library_path(name, source, command, flags)
     if not path.exists():
         failure = _compile(source, [*command, *flags], path)
         if failure is not None:
             return None, failure
     try:
-        loop = getattr(ctypes.CDLL(str(path)), _SCAN_SYMBOL)
+        return getattr(ctypes.CDLL(str(path)), symbol), ""
     except (OSError, AttributeError) as error:
         return None, f"the compiled library {path} did not load: {error}"
-    loop.argtypes = [ctypes.c_longlong, *[ctypes.c_void_p] * 5]
-    loop.restype = None
-    return functools.partial(_scan, loop, sizes), None
 
 
 def _scan(loop: Any, sizes: tuple[int, ...], x: np.ndarray, w: np.ndarray, p: np.ndarray,
