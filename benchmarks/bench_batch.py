@@ -7,11 +7,12 @@ PID kp = 15, ki = 8, kd = 3, derivative on the measurement filtered with Tf = 0.
 (seed 0). Every variant gets its metrics and the file's six checks. Three ways, in one
 process:
 
-* ctrlrun: ``batched_outcomes`` — one batched rollout (the engine's period on a NumPy
-  batch axis, the file's ``simulation.backend: vm``; or with ``backend: c`` each variant
-  through the one compiled C loop of the structure, its library in a temporary cache),
-  then per variant exactly what ``ctrlrun run`` reports (metrics, the sampled loop's
-  stability and margins — batched —, checks), from validated experiments;
+* ctrlrun: ``batched_outcomes`` from validated experiments — the variants compiled
+  together, one batched rollout (the engine's period on a NumPy batch axis, the file's
+  ``simulation.backend: vm``; or with ``backend: c`` all variants through one
+  lane-batched C loop of the structure, its library in a temporary cache), the sampled
+  loops' stability, loop models, margins and step metrics on the variant axis, then per
+  variant exactly what ``ctrlrun run`` reports (metrics and checks);
 * (a) python-control, per variant: ``sample_system`` (ZOH) of m s² + b s + k, a Python
   loop of the same discrete PID over the 5000 steps, ``step_info``-style overshoot from
   the samples, and ``stability_margins`` of C(z)·G(z);
