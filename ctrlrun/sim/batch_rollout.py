@@ -11,7 +11,11 @@ variant's columns into one contiguous block, and its Trajectory is made of views
 The loops must share their structure (``engine.rollout_structure``: the same controller
 settings but the gains, the same plant nonzero pattern, sample times and grid; checked
 by :func:`same_structure` on the stacked matrices, without a key per loop); their
-values, initial states and signals may all differ.
+values, initial states and signals may all differ. Below ``_BATCH_AXIS_FROM`` variants
+the batch axis costs more than each loop alone on CasADi's virtual machine, which then
+runs. :func:`rollout_outputs` records only what a sweep's metrics read (y, y before the
+sample and u, one row of samples per variant and signal) and flags the variants the
+engine's checks could reject.
 """
 
 from __future__ import annotations
@@ -41,11 +45,32 @@ from ctrlrun.sim.engine import (
     simulate,
     trajectory_of,
 )
-from ctrlrun.sim.native_lanes import LaneScan, compile_lanes
+from ctrlrun.sim.native_lanes import LaneRows, LaneScan, compile_lane_rows, compile_lanes
 from ctrlrun.sim.ops import NUMPY
 from ctrlrun.sim.signals import SampledSignals
 
-__all__ = ["BATCH", "parameter_values", "same_structure", "simulate_batch"]
+__all__ = ["BATCH", "BatchOutputs", "parameter_values", "rollout_outputs", "same_structure",
+           "simulate_batch"]
+
+# The NumPy batch axis pays from about 200 variants: measured on the MSD PID loop
+# (5000 periods, OPENBLAS_NUM_THREADS=1) it takes 0.73 s whatever the count (~145 us a
+# period of NumPy calls) plus 1.5 ms a variant, where CasADi's virtual machine runs one
+# loop alone in 4.9 ms (~1 us a period): even at 210 variants.
+_BATCH_AXIS_FROM = 200
+
+
+@dataclasses.dataclass(frozen=True)
+class BatchOutputs:
+    """What a sweep's metrics read of each loop: ``y``, ``y_before_sample`` and ``u``
+    (variants, samples), each C-contiguous (a variant's row contiguous), of the first
+    output and input; ``flagged`` (variants,) where a rollout value the engine's
+    divergence check watches left ±limit or was not finite (a superset of the loops
+    ``simulate`` rejects: only those need it again; their rows are not to be used)."""
+
+    y: np.ndarray
+    y_before_sample: np.ndarray
+    u: np.ndarray
+    flagged: np.ndarray
 
 
 def _mv(matrix: Any, x: np.ndarray) -> np.ndarray:
@@ -148,8 +173,10 @@ def simulate_batch(
     compiled loop of each alone); where it cannot be written, each loop runs the compiled
     C loop alone; where C does not build, all run on the NumPy batch axis (backend
     ``numpy-batch``, equal to rounding: the same period evaluated in another order, and
-    a note saying why).
+    a note saying why). Below ``_BATCH_AXIS_FROM`` variants, each loop instead runs alone
+    as ``simulate(..., backend="compiled")`` runs it (the virtual machine; its note).
     """
+    given = signals
     if getattr(controllers[0], "reads_reference_derivatives", False):
         signals = [s.with_derivatives() for s in signals]
     note = None
@@ -158,6 +185,8 @@ def simulate_batch(
         if compiled is not None:
             return compiled
         note = f"backend c fell back to the NumPy batch axis: {why}"
+    if len(plants) < _BATCH_AXIS_FROM:
+        return _each(plants, x0s, controllers, given, divergence_limit, evaluator)
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
     inputs = np.stack([_period_inputs(s, layout, n_periods) for s in signals], axis=-1)
     state = np.stack(_initial_states(plants, x0s, controllers, signals), axis=-1)
@@ -178,6 +207,61 @@ def simulate_batch(
     flagged = _outside(steps, periods, layout.n_inputs, divergence_limit)
     return _trajectories(signals, layout, steps, periods, flagged, divergence_limit,
                          BATCH.name, note)
+
+
+def rollout_outputs(
+    plants: Sequence[SampledPlant],
+    x0s: Sequence[np.ndarray],
+    controllers: Sequence[Controller],
+    signals: Sequence[SampledSignals],
+    *,
+    divergence_limit: float = 1e9,
+    evaluator: Evaluator = "vm",
+) -> BatchOutputs:
+    """Each loop's y, y before the sample and u (its first output and input), and which
+    loops to run again with ``simulate`` (for its Trajectory or its exact divergence).
+
+    The values are ``simulate_batch``'s: with ``evaluator="c"`` the lane-batched C
+    writes only these rows (bit for bit; the other rows computed and watched, not
+    stored); where the lanes do not build, ``simulate_batch``'s rows are copied out and
+    a loop that diverged there is flagged.
+    """
+    if evaluator == "c":
+        found = _lane_outputs(plants, x0s, controllers, signals, divergence_limit)
+        if found is not None:
+            return found
+    results = simulate_batch(plants, x0s, controllers, signals,
+                             divergence_limit=divergence_limit, evaluator=evaluator)
+    shape = (len(results), signals[0].t.size)
+    y, before, u = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
+    flagged = np.zeros(len(results), dtype=bool)
+    for i, result in enumerate(results):
+        if isinstance(result, SimulationDivergedError):
+            flagged[i] = True
+        else:
+            y[i], before[i], u[i] = result.y[0], result.y_before_sample[0], result.u[0]
+    return BatchOutputs(y, before, u, flagged)
+
+
+def _lane_outputs(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
+                  controllers: Sequence[Controller], signals: Sequence[SampledSignals],
+                  limit: float) -> BatchOutputs | None:
+    """The rows of every loop through the lane-batched C writing only them, or None
+    where it does not build (or the loops do not share a structure)."""
+    if getattr(controllers[0], "reads_reference_derivatives", False):
+        signals = [s.with_derivatives() for s in signals]
+    values = parameter_values(plants, controllers)
+    if values is None:
+        return None
+    template, key, _ = rollout_structure(plants[0], controllers[0])
+    layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
+    n_state = _initial_state(plants[0], x0s[0], controllers[0], signals[0]).size
+    scan, _ = _lane_rows(key, template, layout, n_state)
+    if scan is None:
+        return None
+    states, arrays = _lane_arguments(plants, x0s, controllers, signals)
+    (y, before, u), flagged = scan(states, arrays, values, limit, n_periods)
+    return BatchOutputs(y, before, u, flagged)
 
 
 def _outside(steps: np.ndarray, periods: np.ndarray, n_inputs: int, limit: float
@@ -228,11 +312,19 @@ def _compiled(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
         if alone is None:
             return None, failure or ""
         return _compiled_each(plants, x0s, controllers, signals, limit), why or ""
+    steps, periods, flagged = scan(*_lane_arguments(plants, x0s, controllers, signals),
+                                   values, limit, n_periods)
+    return _trajectories(signals, layout, steps, periods, flagged, limit, "c", None), ""
+
+
+def _lane_arguments(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
+                    controllers: Sequence[Controller], signals: Sequence[SampledSignals]
+                    ) -> tuple[np.ndarray, list[list[np.ndarray]]]:
+    """The lanes' initial states (variants, state) and each loop's signal arrays."""
     states = np.array(_initial_states(plants, x0s, controllers, signals))
     arrays = [[_c_ordered(s.r), _c_ordered(s.noise), _c_ordered(s.d_in), _c_ordered(s.d_out)]
               for s in signals]
-    steps, periods, flagged = scan(states, arrays, values, limit, n_periods)
-    return _trajectories(signals, layout, steps, periods, flagged, limit, "c", None), ""
+    return states, arrays
 
 
 @functools.lru_cache(maxsize=32)
@@ -241,6 +333,19 @@ def _lane_scan(plant_key: Any, template: Controller, layout: _Layout, n_state: i
     """The lane-batched C rollout of the period, or (None, why it did not build)."""
     return compile_lanes(_period_function(plant_key, template, layout, n_state),
                          _input_sources(layout), layout.substeps, layout.n_inputs)
+
+
+@functools.lru_cache(maxsize=32)
+def _lane_rows(plant_key: Any, template: Controller, layout: _Layout, n_state: int
+               ) -> tuple[LaneRows | None, str | None]:
+    """The lane-batched C rollout storing only y, y before the sample and u of the first
+    output and input (``_period``'s order: per step y⁺, y⁻ and x, then u and internals)."""
+    S, per_step = layout.substeps, layout.step_outputs
+    rows = [[(1, j * per_step, j) for j in range(S)],
+            [(1, j * per_step + layout.n_outputs, j) for j in range(S)],
+            [(2, 0, j) for j in range(S)]]  # u is held over the period
+    return compile_lane_rows(_period_function(plant_key, template, layout, n_state),
+                             _input_sources(layout), S, layout.n_inputs, rows)
 
 
 def _input_sources(layout: _Layout) -> list[tuple[int, int, int]]:
@@ -270,17 +375,23 @@ def _compiled_each(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
                    controllers: Sequence[Controller], signals: Sequence[SampledSignals],
                    limit: float) -> list[Trajectory | SimulationDivergedError] | None:
     """Each loop through the compiled C rollout, or None when C did not build."""
+    results = _each(plants, x0s, controllers, signals, limit, "c")
+    if any(not isinstance(r, SimulationDivergedError) and r.backend != "c" for r in results):
+        return None
+    return results
+
+
+def _each(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
+          controllers: Sequence[Controller], signals: Sequence[SampledSignals], limit: float,
+          evaluator: Evaluator) -> list[Trajectory | SimulationDivergedError]:
+    """Each loop's traced rollout alone (``simulate``), or the divergence it raised."""
     results: list[Trajectory | SimulationDivergedError] = []
     for plant, x0, controller, s in zip(plants, x0s, controllers, signals, strict=True):
         try:
-            trajectory = simulate(plant, x0, controller, s, divergence_limit=limit,
-                                  backend="compiled", evaluator="c")
+            results.append(simulate(plant, x0, controller, s, divergence_limit=limit,
+                                    backend="compiled", evaluator=evaluator))
         except SimulationDivergedError as error:
             results.append(error)
-            continue
-        if trajectory.backend != "c":
-            return None
-        results.append(trajectory)
     return results
 
 

@@ -12,7 +12,10 @@ calls, no contraction into fused multiply-adds), so a variant's numbers equal th
 scalar compiled loop's (``ctrlrun.sim.native``) bit for bit. The library is built and
 cached by ``native.load_function``. Every output of ``a`` and the first rows of ``b``
 are watched in the loop: a variant whose value left ``±limit`` or became non-finite is
-flagged, so that only those need a closer look.
+flagged, so that only those need a closer look. :func:`compile_lane_rows` writes only
+chosen output entries, one row of samples per recorded signal and the rows of a signal
+one after the other (a sweep's metrics read three of a loop's eight rows: the others
+are computed and watched, never stored).
 """
 
 from __future__ import annotations
@@ -28,11 +31,16 @@ import numpy as np
 
 from ctrlrun.sim.native import load_function, optimisation
 
-__all__ = ["LaneScan", "compile_lanes", "vector_width"]
+__all__ = ["LaneRows", "LaneScan", "compile_lane_rows", "compile_lanes", "vector_width"]
 
 #: lanes(x0s, signals, params, limit, periods) -> (a, b, flagged): see compile_lanes.
 LaneScan = Callable[[np.ndarray, Sequence[Sequence[np.ndarray]], np.ndarray, float, int],
                     tuple[np.ndarray, np.ndarray, np.ndarray]]
+#: rows(x0s, signals, params, limit, periods) -> (recorded, flagged): see compile_lane_rows.
+LaneRows = Callable[[np.ndarray, Sequence[Sequence[np.ndarray]], np.ndarray, float, int],
+                    tuple[np.ndarray, np.ndarray]]
+#: A recorded entry: (output 1 a or 2 b, its nonzero, the step of the period it is at).
+Record = tuple[int, int, int]
 _SYMBOL = "ctrlrun_lanes"
 
 # Each operation as CasADi's code generator prints it (casadi/core/calculus.hpp, C99)
@@ -76,14 +84,13 @@ void ctrlrun_lanes(long long n_blocks, long long n, long long n_samples, const d
     V x[{nx}], xn[{nx}], pv[{np}], {work};
     M bad = {{0}};
     const double* in[{n_sources}][L];
-    double *oa[L], *ob[L];
+    {outputs};
     for (j = 0; j < L; ++j) {{
       long long variant = blk * L + j;
       for (i = 0; i < {nx_real}; ++i) x[i][j] = x0[variant * {nx_real} + i];
       for (i = 0; i < {np_real}; ++i) pv[i][j] = p[variant * {np_real} + i];
       for (i = 0; i < {n_sources}; ++i) in[i][j] = sources[variant * {n_sources} + i];
-      oa[j] = a + variant * n * {na};
-      ob[j] = b + variant * n * {nb};
+{pointers}
     }}
     for (k = 0; k < n; ++k) {{
       for (i = 0; i < {substeps}; ++i)  /* the last sample held past the end */
@@ -131,11 +138,55 @@ def compile_lanes(step: Any, sources: Sequence[tuple[int, int, int]], substeps: 
     [k] — and ``flagged`` (variants,), True where a value of a or of b's first
     ``watched_b_rows`` rows left ±limit or was not finite.
     """
+    na, nb = step.nnz_out(1), step.nnz_out(2)
+    outputs = "double *oa[L], *ob[L]"
+    pointers = (f"      oa[j] = a + variant * n * {na};\n"
+                f"      ob[j] = b + variant * n * {nb};")
+    function, why = _build(step, sources, substeps, watched_b_rows, outputs, pointers, None,
+                           "lanes")
+    if function is None:
+        return None, why
+    return functools.partial(_run, function, *_sizes(step, sources)), None
+
+
+def compile_lane_rows(step: Any, sources: Sequence[tuple[int, int, int]], substeps: int,
+                      watched_b_rows: int, rows: Sequence[Sequence[Record]]
+                      ) -> tuple[LaneRows | None, str | None]:
+    """``step`` as :func:`compile_lanes` builds it, but storing only the entries ``rows``
+    name, as a :data:`LaneRows`; or (None, why not).
+
+    Row r of the record holds, in period k, each (output, nonzero, step) of ``rows[r]``
+    at sample ``k·substeps + step`` (a sample past the grid's last is not written); a
+    value held over a period (u) names each step. The scan takes what a LaneScan takes
+    and returns ``recorded`` (rows, variants, samples), each (variants, samples) slice
+    C-contiguous, and ``flagged`` as a LaneScan's: every output is still watched.
+    """
+    stored: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for row, entries in enumerate(rows):
+        for argument, nz, at in entries:
+            stored.setdefault((argument, nz), []).append((row, at))
+    outputs = f"double *o[{max(1, len(rows))}][L]"
+    pointers = (f"      for (i = 0; i < {len(rows)}; ++i)\n"
+                f"        o[i][j] = a + (i * n_blocks * L + variant) * n_samples;")
+    function, why = _build(step, sources, substeps, watched_b_rows, outputs, pointers, stored,
+                           f"rows{len(rows)}")
+    if function is None:
+        return None, why
+    return functools.partial(_run_rows, function, len(rows), substeps, *_sizes(step, sources)), None
+
+
+def _build(step: Any, sources: Sequence[tuple[int, int, int]], substeps: int,
+           watched_b_rows: int, outputs: str, pointers: str,
+           stored: dict[tuple[int, int], list[tuple[int, int]]] | None, suffix: str
+           ) -> tuple[Any | None, str]:
+    """The lane C of ``step`` with its outputs declared by ``outputs``, pointed per lane by
+    ``pointers`` and stored as ``stored`` says (None: a and b whole), compiled and typed;
+    or (None, why not)."""
     lanes, flags = vector_width()
-    body, why = _body(step, sources, watched_b_rows, lanes)
+    body, why = _body(step, sources, watched_b_rows, lanes, substeps, stored)
     if body is None:
         return None, why
-    sizes = [step.nnz_in(i) for i in range(3)] + [step.nnz_out(1), step.nnz_out(2)]
+    sizes = [step.nnz_in(i) for i in range(3)]
     work = ", ".join(f"v{i}" for i in range(max(1, _work_size(step))))
     n_sources = 1 + max((array for array, _, _ in sources), default=0)
     source = _TEMPLATE.format(
@@ -143,22 +194,34 @@ def compile_lanes(step: Any, sources: Sequence[tuple[int, int, int]], substeps: 
         two=_broadcast("2.", lanes), limit=_broadcast("limit", lanes),
         abs=_broadcast("0x7fffffffffffffffLL", lanes), substeps=substeps,
         n_sources=n_sources, nx=max(1, sizes[0]), nx_real=sizes[0], np=max(1, sizes[2]),
-        np_real=sizes[2], work=work, na=sizes[3], nb=sizes[4], body=body)
+        np_real=sizes[2], work=work, outputs=outputs, pointers=pointers, body=body)
     level = optimisation(source, "-O3")
-    function, failure = load_function(f"{step.name()}_lanes", source, [level, *flags], _SYMBOL)
+    function, failure = load_function(f"{step.name()}_{suffix}", source, [level, *flags],
+                                      _SYMBOL)
     if function is None:
         return None, failure
     function.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_longlong,
                          *[ctypes.c_void_p] * 5, ctypes.c_double, ctypes.c_void_p]
     function.restype = None
-    rows = [1 + max((row for array, row, _ in sources if array == i), default=-1)
-            for i in range(n_sources)]
-    return functools.partial(_run, function, lanes, tuple(sizes), tuple(rows)), None
+    return function, ""
+
+
+def _sizes(step: Any, sources: Sequence[tuple[int, int, int]]
+           ) -> tuple[int, tuple[int, ...], tuple[int, ...]]:
+    """(lanes, the step's sizes (nx, nw, np, na, nb), the rows each signal array needs)."""
+    sizes = tuple([step.nnz_in(i) for i in range(3)] + [step.nnz_out(1), step.nnz_out(2)])
+    n_sources = 1 + max((array for array, _, _ in sources), default=0)
+    rows = tuple(1 + max((row for array, row, _ in sources if array == i), default=-1)
+                 for i in range(n_sources))
+    return vector_width()[0], sizes, rows
 
 
 def _body(step: Any, sources: Sequence[tuple[int, int, int]], watched_b_rows: int,
-          lanes: int) -> tuple[str | None, str]:
-    """The C of one period over the lanes, or (None, the operation it cannot write)."""
+          lanes: int, substeps: int = 1,
+          stored: dict[tuple[int, int], list[tuple[int, int]]] | None = None
+          ) -> tuple[str | None, str]:
+    """The C of one period over the lanes, or (None, the operation it cannot write);
+    outputs stored whole, or as ``stored`` maps (output, nonzero) to (row, step)s."""
     import casadi as ca
 
     names = {getattr(ca, name): name[3:] for name in dir(ca) if name.startswith("OP_")}
@@ -178,7 +241,8 @@ def _body(step: Any, sources: Sequence[tuple[int, int, int]], watched_b_rows: in
                 continue
             value = ("x", "", "pv")[argument] + f"[{nz}]"
         elif op == "OUTPUT":
-            lines.append(_output(outputs[0], outputs[1], x, step, watched_b_rows))
+            lines.append(_output(outputs[0], outputs[1], x, step, watched_b_rows,
+                                 substeps, stored))
             written.add((outputs[0], outputs[1]))
             continue
         elif op == "CONST":
@@ -201,13 +265,24 @@ def _body(step: Any, sources: Sequence[tuple[int, int, int]], watched_b_rows: in
     return "\n".join("      " + line for line in lines), ""
 
 
-def _output(argument: int, nz: int, value: str, step: Any, watched_b_rows: int) -> str:
-    """The C that writes the vector ``value`` to output ``argument`` at nonzero ``nz``
-    (and watches it, for a and b's first rows)."""
+def _output(argument: int, nz: int, value: str, step: Any, watched_b_rows: int,
+            substeps: int, stored: dict[tuple[int, int], list[tuple[int, int]]] | None
+            ) -> str:
+    """The C that writes the vector ``value`` to output ``argument`` at nonzero ``nz``,
+    whole or where ``stored`` says (and watches it, for a and b's first rows)."""
     if argument == 0:
         return f"xn[{nz}] = {value};"
-    name = ("oa", "ob")[argument - 1]
-    store = f"for (j = 0; j < L; ++j) {name}[j][k * {step.nnz_out(argument)} + {nz}] = {value}[j];"
+    if stored is None:
+        name = ("oa", "ob")[argument - 1]
+        store = (f"for (j = 0; j < L; ++j) "
+                 f"{name}[j][k * {step.nnz_out(argument)} + {nz}] = {value}[j];")
+    else:
+        stores = []
+        for row, at in stored.get((argument, nz), []):
+            write = f"for (j = 0; j < L; ++j) o[{row}][j][k * {substeps} + {at}] = {value}[j];"
+            # A step past the grid's last sample (the last period padded) is not written.
+            stores.append(write if at == 0 else f"if (k * {substeps} + {at} < n_samples) {write}")
+        store = " ".join(stores)
     if argument == 1 or nz < watched_b_rows:
         store += f" bad |= ~((V)((M){value} & ABS) <= LIMIT);"
     return store
@@ -240,6 +315,44 @@ def _run(function: Any, lanes: int, sizes: tuple[int, ...], rows: tuple[int, ...
     """Every variant's rollout through ``function``, padded to whole blocks by repeating
     the last variant (its copies' outputs dropped)."""
     n_variants = len(signals)
+    n_blocks, n_samples, x0s, params, table = _arguments(lanes, sizes, rows, x0s, signals,
+                                                         params)
+    padded = n_blocks * lanes
+    a = np.empty((padded, n_periods, sizes[3]))
+    b = np.empty((padded, n_periods, sizes[4]))
+    flagged = np.zeros(padded, dtype=np.uint8)
+    function(n_blocks, n_periods, n_samples, x0s.ctypes.data, table.ctypes.data,
+             params.ctypes.data, a.ctypes.data, b.ctypes.data, float(limit),
+             flagged.ctypes.data)
+    return a[:n_variants], b[:n_variants], flagged[:n_variants].astype(bool)
+
+
+def _run_rows(function: Any, n_rows: int, substeps: int, lanes: int, sizes: tuple[int, ...],
+              rows: tuple[int, ...], x0s: np.ndarray, signals: Sequence[Sequence[np.ndarray]],
+              params: np.ndarray, limit: float, n_periods: int
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """Every variant's recorded rows through ``function`` (as ``_run``, blocks padded)."""
+    n_variants = len(signals)
+    n_blocks, n_samples, x0s, params, table = _arguments(lanes, sizes, rows, x0s, signals,
+                                                         params)
+    padded = n_blocks * lanes
+    if n_periods > -(-n_samples // substeps):  # C writes raw memory
+        raise ValueError(f"lanes: {n_periods} periods of {substeps} steps overrun "
+                         f"{n_samples} samples")
+    recorded = np.empty((n_rows, padded, n_samples))
+    flagged = np.zeros(padded, dtype=np.uint8)
+    function(n_blocks, n_periods, n_samples, x0s.ctypes.data, table.ctypes.data,
+             params.ctypes.data, recorded.ctypes.data, None, float(limit),
+             flagged.ctypes.data)
+    return recorded[:, :n_variants], flagged[:n_variants].astype(bool)
+
+
+def _arguments(lanes: int, sizes: tuple[int, ...], rows: tuple[int, ...], x0s: np.ndarray,
+               signals: Sequence[Sequence[np.ndarray]], params: np.ndarray
+               ) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray]:
+    """(blocks, samples, x0s, params, the signals' pointer table) for the C, padded to
+    whole blocks by repeating the last variant (checked: C reads raw memory)."""
+    n_variants = len(signals)
     n_samples = signals[0][0].shape[1]
     pointers = []
     for arrays in signals:
@@ -252,19 +365,11 @@ def _run(function: Any, lanes: int, sizes: tuple[int, ...], rows: tuple[int, ...
                                  f"{array.shape}")  # C reads raw memory
             pointers.append(array.ctypes.data)
     n_blocks = -(-n_variants // lanes)
-    padded = n_blocks * lanes
-    extra = padded - n_variants
+    extra = n_blocks * lanes - n_variants
     x0s = _rows(x0s, sizes[0], n_variants, extra)
     params = _rows(params, sizes[2], n_variants, extra)
     pointers += pointers[-len(rows):] * extra
-    table = np.array(pointers, dtype=np.uintp)
-    a = np.empty((padded, n_periods, sizes[3]))
-    b = np.empty((padded, n_periods, sizes[4]))
-    flagged = np.zeros(padded, dtype=np.uint8)
-    function(n_blocks, n_periods, n_samples, x0s.ctypes.data, table.ctypes.data,
-             params.ctypes.data, a.ctypes.data, b.ctypes.data, float(limit),
-             flagged.ctypes.data)
-    return a[:n_variants], b[:n_variants], flagged[:n_variants].astype(bool)
+    return n_blocks, n_samples, x0s, params, np.array(pointers, dtype=np.uintp)
 
 
 def _rows(array: np.ndarray, width: int, n_variants: int, extra: int) -> np.ndarray:

@@ -17,7 +17,7 @@ from ctrlrun.errors import SimulationDivergedError
 from ctrlrun.plants.discretize import discretize
 from ctrlrun.plants.linear import from_transfer_function
 from ctrlrun.sim import batch_rollout, engine, native, native_lanes
-from ctrlrun.sim.batch_rollout import same_structure, simulate_batch
+from ctrlrun.sim.batch_rollout import rollout_outputs, same_structure, simulate_batch
 from ctrlrun.sim.engine import simulate
 from ctrlrun.sim.signals import SampledSignals
 from ctrlrun.spec import Experiment
@@ -25,6 +25,12 @@ from tests.controllers.test_contract import FAMILIES
 from tests.controllers.test_contract import _loop as contract_loop
 from tests.controllers.test_contract import _signals as contract_signals
 from tests.sim.test_structure_key import delayed, msd
+
+
+@pytest.fixture
+def batch_axis(monkeypatch) -> None:
+    """The NumPy batch axis for any variant count (not each loop alone below the threshold)."""
+    monkeypatch.setattr(batch_rollout, "_BATCH_AXIS_FROM", 0)
 
 
 def _batch(pipelines):
@@ -37,7 +43,7 @@ def _batch(pipelines):
     lambda i: msd(1.0 + 0.1 * i, 0.5, 2.0 - 0.2 * i),  # two plant steps a period, ±20 limits
     lambda i: delayed(1.0 + 0.5 * i, 2.0 - 0.4 * i),  # Γ1 and the input register
 ], ids=["substeps", "fractional_delay"])
-def test_batch_rollout_equals_each_loop_alone(build) -> None:
+def test_batch_rollout_equals_each_loop_alone(build, batch_axis) -> None:
     pipelines = [compile_experiment(build(i)) for i in range(4)]
     assert same_structure([p.sampled_plant for p in pipelines],
                           [p.controller for p in pipelines])
@@ -49,7 +55,7 @@ def test_batch_rollout_equals_each_loop_alone(build) -> None:
         assert batched.backend == "numpy-batch"
 
 
-def test_batch_rollout_divergence_as_alone() -> None:
+def test_batch_rollout_divergence_as_alone(batch_axis) -> None:
     """A PI with a destabilising gain diverges alone and in the batch, with one message."""
     pipelines = [compile_experiment(delayed(1.0, 1.0)),
                  compile_experiment(delayed(400.0, 1.0))]
@@ -107,7 +113,7 @@ def _assert_as_alone(batched, loops, evaluator: str, limit: float) -> None:
 
 
 @needs_cc
-def test_lanes_equal_each_loop_alone(tmp_path, monkeypatch) -> None:
+def test_lanes_equal_each_loop_alone(tmp_path, monkeypatch, batch_axis) -> None:
     """61 variants (not a whole number of blocks), some with another reference amplitude,
     one whose Φ is scaled by 1.05 (unstable: leaves 1e6 within the second): each as
     alone, in C and on the batch axis."""
@@ -151,7 +157,8 @@ def test_lanes_state_feedback_loop(family, tmp_path, monkeypatch) -> None:
     _assert_as_alone(batched, loops, "c", 1e9)
 
 
-def test_lanes_without_compiler_fall_back_to_the_batch_axis(tmp_path, monkeypatch) -> None:
+def test_lanes_without_compiler_fall_back_to_the_batch_axis(tmp_path, monkeypatch,
+                                                            batch_axis) -> None:
     """CC naming no binary: the NumPy batch axis runs, the same numbers, the note says why."""
     monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
@@ -261,3 +268,80 @@ def test_lanes_fractional_delay(tmp_path, monkeypatch) -> None:
     monkeypatch.setattr(batch_rollout, "_compiled_each", None)  # the lanes, not each alone
     loops = _loops([compile_experiment(delayed(1.0 + 0.5 * i, 2.0 - 0.4 * i)) for i in range(3)])
     _assert_as_alone(simulate_batch(*loops, divergence_limit=1e6, evaluator="c"), loops, "c", 1e6)
+
+
+# ``rollout_outputs``: y, y before the sample and u only. Reference: ``simulate_batch``'s
+# trajectories of the same loops (bit for bit in C: the same lane arithmetic, other
+# stores), and ``simulate`` of each loop alone for its divergence.
+
+
+def _assert_rows_as_batch(outputs, batched) -> None:
+    """Each unflagged row equals the batch's trajectory's (bitwise); the flagged ones are
+    exactly those the batch rejected."""
+    assert outputs.flagged.tolist() == [isinstance(r, SimulationDivergedError) for r in batched]
+    for name in ("y", "y_before_sample", "u"):
+        rows = getattr(outputs, name)
+        assert rows.flags.c_contiguous and rows.shape == (len(batched), batched[0].t.size)
+        for i, result in enumerate(batched):
+            if not outputs.flagged[i]:
+                np.testing.assert_array_equal(rows[i], getattr(result, name)[0], err_msg=name)
+
+
+def _mc_loops(count: int, unstable: int | None = None):
+    """``count`` MC loops, every third with amplitude 1.5; Φ of ``unstable`` scaled by 1.05."""
+    loops = _loops([compile_experiment(_mc(i, 1.0 + 0.5 * (i % 3 == 1))) for i in range(count)])
+    if unstable is not None:
+        loops[0][unstable] = dataclasses.replace(loops[0][unstable],
+                                                 Phi=1.05 * loops[0][unstable].Phi)
+    return loops
+
+
+@needs_cc
+def test_rollout_outputs_lanes_as_simulate_batch(tmp_path, monkeypatch) -> None:
+    """61 variants (not a whole number of blocks; two steps a period, the last padded),
+    two amplitudes, one diverging: the rows bit for bit, the diverging one flagged."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    loops = _mc_loops(61, unstable=17)
+    monkeypatch.setattr(batch_rollout, "simulate_batch", None)  # the row lanes, no fallback
+    outputs = rollout_outputs(*loops, divergence_limit=1e6, evaluator="c")
+    monkeypatch.undo()
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    _assert_rows_as_batch(outputs, simulate_batch(*loops, divergence_limit=1e6, evaluator="c"))
+    assert outputs.flagged.tolist() == [i == 17 for i in range(61)]
+
+
+@pytest.mark.parametrize("threshold", [0, 1000], ids=["batch_axis", "each_alone"])
+def test_rollout_outputs_vm_both_sides_of_the_threshold(threshold, monkeypatch) -> None:
+    """The virtual machine: on the batch axis (threshold 0) or each loop alone (below the
+    threshold), the rows equal each loop alone to 1e-12; the diverging one flagged."""
+    monkeypatch.setattr(batch_rollout, "_BATCH_AXIS_FROM", threshold)
+    loops = _mc_loops(5, unstable=3)
+    batched = simulate_batch(*loops, divergence_limit=1e6)
+    ran = {r.backend for r in batched if not isinstance(r, SimulationDivergedError)}
+    assert ran == {"numpy-batch" if threshold == 0 else "vm"}
+    outputs = rollout_outputs(*loops, divergence_limit=1e6)
+    assert outputs.flagged.tolist() == [False, False, False, True, False]
+    for i, loop in enumerate(zip(*loops, strict=True)):
+        if i == 3:
+            continue
+        alone = simulate(*loop, divergence_limit=1e6, backend="compiled", evaluator="vm")
+        for name in ("y", "y_before_sample", "u"):
+            np.testing.assert_allclose(getattr(outputs, name)[i], getattr(alone, name)[0],
+                                       rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+def test_rollout_outputs_without_compiler(tmp_path, monkeypatch) -> None:
+    """CC naming no binary: the rows of the virtual machine's loops, the divergence flagged."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    monkeypatch.setenv("CC", "/nonexistent")
+    caches = (batch_rollout._lane_rows, batch_rollout._lane_scan, engine._c_scan)
+    for cache in caches:
+        cache.cache_clear()
+    try:
+        loops = _mc_loops(4, unstable=2)
+        outputs = rollout_outputs(*loops, divergence_limit=1e6, evaluator="c")
+        _assert_rows_as_batch(outputs, simulate_batch(*loops, divergence_limit=1e6))
+        assert not list(tmp_path.glob("c/*.so"))
+    finally:
+        for cache in caches:
+            cache.cache_clear()
