@@ -4,15 +4,16 @@ Where every experiment is a linear SISO plant under one traceable feedback law (
 say) and the variants differ only in values (plant parameters, gains, initial state,
 signals), every stage runs on all of them at once: the compile
 (``compile.compile_experiments``: shared signals and laws, one stacked ZOH), the rollout
-(``sim.batch_rollout``: with ``simulation.backend: c`` one compiled C loop over blocks of
-variants), the sampled loops' stability and loop models (``analysis.batch_loops``), their
-margins (``analysis.batch_margins``, ``batch_disk_margins``) and the step metrics
-(``analysis.batch_response``). Each variant gets exactly the metrics and checks
-``pipeline.run`` reports for it, with only the analysis those need: the sampled loop's
-stability and margins, not the continuous loop, the Routh array, the figures' data or
-the report. A variant a batched stage does not cover takes that stage's per-variant
-function; an experiment the fast path does not take at all makes ``batched_outcomes``
-return None.
+(``sim.batch_rollout.rollout_outputs``: with ``simulation.backend: c`` one compiled C
+loop over blocks of variants, recording only y, y before the sample and u; a variant it
+flags runs again alone for run's exact divergence), the sampled loops' stability and
+loop models (``analysis.batch_loops``), their margins (``analysis.batch_margins``,
+``batch_disk_margins``) and the step metrics (``analysis.batch_response``). Each variant
+gets exactly the metrics and checks ``pipeline.run`` reports for it, with only the
+analysis those need: the sampled loop's stability and margins, not the continuous loop,
+the Routh array, the figures' data or the report. A variant a batched stage does not
+cover takes that stage's per-variant function; an experiment the fast path does not
+take at all makes ``batched_outcomes`` return None.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from ctrlrun.analysis.response import ResponseMetrics
 from ctrlrun.analysis.sampled_loop import sampled_loop_model
 from ctrlrun.analysis.stability import ClosedLoopStability, closed_loop_stability
 from ctrlrun.checks import evaluate_checks
-from ctrlrun.compile import Pipeline, compile_experiment, compile_experiments
+from ctrlrun.compile import Pipeline, compile_experiment, compile_experiments, simulate_pipeline
 from ctrlrun.errors import CtrlrunError, RunError, SimulationDivergedError
 from ctrlrun.pipeline import (
     REPORTED_MARGINS,
@@ -40,8 +41,7 @@ from ctrlrun.pipeline import (
 )
 from ctrlrun.plants.discretize import DiscretePlant
 from ctrlrun.result import VariantOutcome
-from ctrlrun.sim.batch_rollout import same_structure, simulate_batch
-from ctrlrun.sim.engine import Trajectory
+from ctrlrun.sim.batch_rollout import BatchOutputs, rollout_outputs, same_structure
 from ctrlrun.spec import Experiment
 from ctrlrun.spec.experiment import MPC_METRICS, STABILITY_CHECKS
 
@@ -89,14 +89,33 @@ def batched_outcomes(experiments: Sequence[Experiment], *,
     if len(settings) > 1:
         return None
     limit, evaluator = settings.pop()
-    runs = simulate_batch(plants, [p.x0 for p in pipelines], controllers,
-                          [p.signals for p in pipelines], divergence_limit=limit,
-                          evaluator=evaluator)
+    outputs = rollout_outputs(plants, [p.x0 for p in pipelines], controllers,
+                              [p.signals for p in pipelines], divergence_limit=limit,
+                              evaluator=evaluator)
+    diverged = _rerun_flagged(pipelines, outputs)
     indices = range(len(pipelines)) if indices is None else indices
     stabilities, margin_values = _loop_analyses(pipelines)
-    responses = _response_metrics(pipelines, runs, stabilities, margin_values)
-    return [_outcome(*variant) for variant in zip(indices, pipelines, runs, stabilities,
-                                                  margin_values, responses, strict=True)]
+    responses = _response_metrics(pipelines, outputs, diverged, stabilities, margin_values)
+    return [_outcome(*variant, grid, outputs.y[i])
+            for i, variant in enumerate(zip(indices, pipelines, diverged, stabilities,
+                                            margin_values, responses, strict=True))]
+
+
+def _rerun_flagged(pipelines: Sequence[Pipeline], outputs: BatchOutputs
+                   ) -> list[SimulationDivergedError | None]:
+    """Each variant's divergence (None where it ran through): a variant the rollout
+    flagged runs again as run runs it, and where it did not diverge after all its rows
+    of ``outputs`` are overwritten with its trajectory's."""
+    diverged: list[SimulationDivergedError | None] = [None] * len(pipelines)
+    for i in np.flatnonzero(outputs.flagged).tolist():
+        try:
+            trajectory = simulate_pipeline(pipelines[i])
+        except SimulationDivergedError as error:
+            diverged[i] = error
+            continue
+        outputs.y[i], outputs.u[i] = trajectory.y[0], trajectory.u[0]
+        outputs.y_before_sample[i] = trajectory.y_before_sample[0]
+    return diverged
 
 
 def batches(experiment: Experiment) -> bool:
@@ -127,16 +146,18 @@ def _pipeline_batchable(pipeline: Pipeline) -> bool:
     return linear_siso and feedback
 
 
-def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDivergedError,
+def _outcome(index: int, pipeline: Pipeline, diverged: SimulationDivergedError | None,
              stability: ClosedLoopStability | None,
              margin_values: tuple[dict[str, float | None], dict[str, str]] | RunError,
-             response: ResponseMetrics | None) -> VariantOutcome:
-    """One variant's record: run's metrics and checks of its trajectory, or its error
-    (in run's order: the stability analysis, the simulation, the loop analysis)."""
+             response: ResponseMetrics | None, t: np.ndarray, y: np.ndarray
+             ) -> VariantOutcome:
+    """One variant's record: run's metrics and checks of its output ``y`` (s grid ``t``),
+    or its error (in run's order: the stability analysis, the simulation, the loop
+    analysis)."""
     if stability is None:
         return VariantOutcome(index, 3, error=str(margin_values))
-    if isinstance(run, SimulationDivergedError):
-        return VariantOutcome(index, 3, error=str(diverged_error(run, pipeline, stability)))
+    if diverged is not None:
+        return VariantOutcome(index, 3, error=str(diverged_error(diverged, pipeline, stability)))
     if isinstance(margin_values, RunError) or response is None:
         return VariantOutcome(index, 3, error=str(margin_values))
     values, reasons = margin_values
@@ -145,7 +166,7 @@ def _outcome(index: int, pipeline: Pipeline, run: Trajectory | SimulationDiverge
     checks = evaluate_checks(pipeline.experiment.checks, check_values,
                              {"closed_loop_stable": stability.stable}, reasons)
     return VariantOutcome(index, 0 if all(c.passed for c in checks) else 1,
-                          metrics=check_values, checks=checks, t=run.t, y=run.y[0])
+                          metrics=check_values, checks=checks, t=t, y=y)
 
 
 def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
@@ -200,16 +221,17 @@ def _loop_analyses(pipelines: Sequence[Pipeline]) -> tuple[
     return stabilities, results
 
 
-def _response_metrics(pipelines: Sequence[Pipeline],
-                      runs: Sequence[Trajectory | SimulationDivergedError],
+def _response_metrics(pipelines: Sequence[Pipeline], outputs: BatchOutputs,
+                      diverged: Sequence[SimulationDivergedError | None],
                       stabilities: Sequence[ClosedLoopStability | None],
                       margin_values: Sequence[object]) -> list[ResponseMetrics | None]:
     """``trajectory_metrics`` of every variant that ran and was analysed (None for the
-    others), computed together for variants of one reference row and signal specs."""
+    others), computed together for variants of one reference row and signal specs
+    (the rows of ``outputs`` passed as they are where a group is a run of variants)."""
     groups: list[tuple[Pipeline, list[int]]] = []
-    for i, (pipeline, run, stability, values) in enumerate(
-            zip(pipelines, runs, stabilities, margin_values, strict=True)):
-        if stability is None or isinstance(run, RunError) or isinstance(values, RunError):
+    for i, (pipeline, error, stability, values) in enumerate(
+            zip(pipelines, diverged, stabilities, margin_values, strict=True)):
+        if stability is None or error is not None or isinstance(values, RunError):
             continue
         experiment = pipeline.experiment
         for head, members in groups:
@@ -222,13 +244,20 @@ def _response_metrics(pipelines: Sequence[Pipeline],
             groups.append((pipeline, [i]))
     results: list[ResponseMetrics | None] = [None] * len(pipelines)
     for head, members in groups:
-        ran = [runs[i] for i in members]
+        rows = _rows(members)
         found = batched_output_metrics(
-            head.signals.t, head.signals.r[0], np.stack([run.y[0] for run in ran]),
-            np.stack([run.u[0] for run in ran]), head.experiment.reference,
-            head.experiment.disturbances,
+            head.signals.t, head.signals.r[0], outputs.y[rows], outputs.u[rows],
+            head.experiment.reference, head.experiment.disturbances,
             closed_loop_stable=[stabilities[i].stable for i in members],
-            y_before_sample=np.stack([run.y_before_sample[0] for run in ran]))
+            y_before_sample=outputs.y_before_sample[rows])
         for i, metrics in zip(members, found, strict=True):
             results[i] = metrics
     return results
+
+
+def _rows(members: list[int]) -> slice | np.ndarray:
+    """The variants ``members`` as a slice where they are consecutive (rows taken as a
+    view, not copied), else as an index array."""
+    if members[-1] - members[0] + 1 == len(members):
+        return slice(members[0], members[-1] + 1)
+    return np.array(members)

@@ -14,10 +14,12 @@ import control
 import numpy as np
 import pytest
 
+from ctrlrun import batched
 from ctrlrun.batched import batched_outcomes
 from ctrlrun.pipeline import run
 from ctrlrun.result import VariantOutcome
 from ctrlrun.sim import native
+from ctrlrun.sim.batch_rollout import BatchOutputs
 from tests.conftest import make_experiment
 
 CHECKS = [{"metric": "overshoot_percent", "max": 25}, {"metric": "settling_time", "max": 1.5},
@@ -96,6 +98,22 @@ def test_batched_diverging_variant_reported_others_unaffected() -> None:
     assert diverged.metrics == {} and diverged.y is None
     for i in (0, 1, 3, 4, 5, 6, 7, 8, 9):
         assert_as_run(outcomes[i], experiments[i])
+
+
+def test_batched_flagged_variant_that_ran_through_equals_run(monkeypatch) -> None:
+    """A variant the rollout flags but whose run does not diverge (the flag is a superset)
+    gets its own run's rows: here every variant flagged, its rows NaN, as run's."""
+    def flag_all(*args, **kwargs) -> BatchOutputs:
+        found = rollout_outputs(*args, **kwargs)
+        nan = np.full_like(found.y, np.nan)
+        return BatchOutputs(nan, nan.copy(), nan.copy(), np.ones_like(found.flagged))
+
+    rollout_outputs = batched.rollout_outputs
+    monkeypatch.setattr(batched, "rollout_outputs", flag_all)
+    experiments = [variant(1.0 + 0.1 * i, 0.5, 2.0, 15.0, 8.0, 3.0, limits=[-12, 12])
+                   for i in range(3)]
+    for outcome, experiment in zip(batched_outcomes(experiments), experiments, strict=True):
+        assert_as_run(outcome, experiment)
 
 
 @pytest.mark.skipif(native.find_compiler()[0] is None, reason="no C compiler here")
