@@ -355,15 +355,19 @@ def _arguments(lanes: int, sizes: tuple[int, ...], rows: tuple[int, ...], x0s: n
     n_variants = len(signals)
     n_samples = signals[0][0].shape[1]
     pointers = []
+    known: dict[tuple[int, int], int] = {}  # a sweep's variants share most signal arrays
     for arrays in signals:
-        for array, needed in zip(arrays, rows, strict=True):
-            if (array.dtype != np.float64 or not array.flags.c_contiguous
-                    or array.ndim != 2 or array.shape[1] != n_samples
-                    or array.shape[0] < needed):
-                raise ValueError(f"lanes: a signal must be float64, C-ordered, of at least "
-                                 f"{needed} rows of {n_samples} samples: got {array.dtype} "
-                                 f"{array.shape}")  # C reads raw memory
-            pointers.append(array.ctypes.data)
+        for source, (array, needed) in enumerate(zip(arrays, rows, strict=True)):
+            pointer = known.get((id(array), source))
+            if pointer is None:
+                if (array.dtype != np.float64 or not array.flags.c_contiguous
+                        or array.ndim != 2 or array.shape[1] != n_samples
+                        or array.shape[0] < needed):
+                    raise ValueError(f"lanes: a signal must be float64, C-ordered, of at least "
+                                     f"{needed} rows of {n_samples} samples: got {array.dtype} "
+                                     f"{array.shape}")  # C reads raw memory
+                pointer = known[id(array), source] = array.ctypes.data
+            pointers.append(pointer)
     n_blocks = -(-n_variants // lanes)
     extra = n_blocks * lanes - n_variants
     x0s = _rows(x0s, sizes[0], n_variants, extra)
