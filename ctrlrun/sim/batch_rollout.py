@@ -181,7 +181,7 @@ def simulate_batch(
         signals = [s.with_derivatives() for s in signals]
     note = None
     if evaluator == "c":
-        compiled, why = _compiled(plants, x0s, controllers, signals, divergence_limit)
+        compiled, why = _compiled(plants, x0s, controllers, signals, given, divergence_limit)
         if compiled is not None:
             return compiled
         note = f"backend c fell back to the NumPy batch axis: {why}"
@@ -299,9 +299,12 @@ def _trajectories(signals: Sequence[SampledSignals], layout: _Layout, steps: np.
 
 def _compiled(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
               controllers: Sequence[Controller], signals: Sequence[SampledSignals],
-              limit: float) -> tuple[list[Trajectory | SimulationDivergedError] | None, str]:
-    """Every loop through the lane-batched C rollout, else each through the compiled C
-    loop alone; or (None, why C did not build)."""
+              given: Sequence[SampledSignals], limit: float
+              ) -> tuple[list[Trajectory | SimulationDivergedError] | None, str]:
+    """Every loop through the lane-batched C rollout of ``signals`` (with the reference's
+    derivatives where the controller reads them), else each through the compiled C loop
+    alone on the ``given`` signals (``simulate`` adds them); or (None, why C did not
+    build)."""
     values = parameter_values(plants, controllers)
     template, key, _ = rollout_structure(plants[0], controllers[0])
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
@@ -311,7 +314,7 @@ def _compiled(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
         alone, failure = _c_scan(key, template, layout, n_state)  # built once, cached
         if alone is None:
             return None, failure or ""
-        return _compiled_each(plants, x0s, controllers, signals, limit), why or ""
+        return _compiled_each(plants, x0s, controllers, given, limit), why or ""
     steps, periods, flagged = scan(*_lane_arguments(plants, x0s, controllers, signals),
                                    values, limit, n_periods)
     return _trajectories(signals, layout, steps, periods, flagged, limit, "c", None), ""

@@ -345,3 +345,18 @@ def test_rollout_outputs_without_compiler(tmp_path, monkeypatch) -> None:
     finally:
         for cache in caches:
             cache.cache_clear()
+
+
+@needs_cc
+def test_each_loop_in_c_reads_the_reference_derivatives_once(tmp_path, monkeypatch) -> None:
+    """Computed torque reads r, ṙ, r̈: without the lanes each loop runs ``simulate`` on the
+    signals as given (it adds the derivatives itself): as alone, and one library only
+    (derivatives added twice would trace and build a second period)."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    monkeypatch.setattr(batch_rollout, "_lane_scan", lambda *args: (None, "no lanes here"))
+    controller = FAMILIES["computed_torque"]
+    plant, x0, n_inputs, n_outputs, _ = contract_loop(controller)
+    signals = contract_signals(50, plant.h, n_inputs, n_outputs)
+    loops = ([plant] * 3, [x0] * 3, [controller] * 3, [signals] * 3)
+    _assert_as_alone(simulate_batch(*loops, evaluator="c"), loops, "c", 1e9)
+    assert len(list(tmp_path.glob("c/*.so"))) == 1
