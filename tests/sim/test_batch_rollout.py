@@ -148,13 +148,14 @@ def _lqr_loops(count: int, family: str):
 @pytest.mark.parametrize("family", ["lqr", "lqr-kalman-limits"])
 def test_lanes_state_feedback_loop(family, tmp_path, monkeypatch) -> None:
     """State feedback (measuring the plant state; or a Kalman filter and limits) batches
-    like the PID."""
+    like the PID; its rows alone too."""
     monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
     loops = _lqr_loops(5, family)
     monkeypatch.setattr(batch_rollout, "_compiled_each", None)  # the lanes, not each alone
     batched = simulate_batch(*loops, evaluator="c")
     assert {r.backend for r in batched} == {"c"}
     _assert_as_alone(batched, loops, "c", 1e9)
+    _assert_rows_as_batch(rollout_outputs(*loops, evaluator="c"), batched)
 
 
 def test_lanes_without_compiler_fall_back_to_the_batch_axis(tmp_path, monkeypatch,
@@ -263,11 +264,14 @@ def test_parameter_values_as_rollout_structure() -> None:
 
 @needs_cc
 def test_lanes_fractional_delay(tmp_path, monkeypatch) -> None:
-    """A fractional dead time (Γ1 and the input register) in the lanes as alone."""
+    """A fractional dead time (Γ1 and the input register) in the lanes as alone, and its
+    rows alone as the whole record's."""
     monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
     monkeypatch.setattr(batch_rollout, "_compiled_each", None)  # the lanes, not each alone
     loops = _loops([compile_experiment(delayed(1.0 + 0.5 * i, 2.0 - 0.4 * i)) for i in range(3)])
-    _assert_as_alone(simulate_batch(*loops, divergence_limit=1e6, evaluator="c"), loops, "c", 1e6)
+    batched = simulate_batch(*loops, divergence_limit=1e6, evaluator="c")
+    _assert_as_alone(batched, loops, "c", 1e6)
+    _assert_rows_as_batch(rollout_outputs(*loops, divergence_limit=1e6, evaluator="c"), batched)
 
 
 # ``rollout_outputs``: y, y before the sample and u only. Reference: ``simulate_batch``'s
