@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import operator
 from collections.abc import Sequence
 from typing import Any
 
@@ -123,10 +124,18 @@ def _matrix_nonzeros(plants: Sequence[SampledPlant]) -> list[np.ndarray] | None:
     first = plants[0]
     matrices = getattr(first, "matrices", ())
     others = {name: value for name, value in vars(first).items() if name not in matrices}
+    keys = vars(first).keys()
+    # Plain fields (sizes, delays, sample times) compared as one tuple: a third of the time.
+    plain = [name for name, value in others.items() if not isinstance(value, np.ndarray)]
+    arrays = [name for name in others if name not in plain]
+    plain_of = operator.itemgetter(*plain) if plain else (lambda fields: ())
+    plain_values = plain_of(others)
     for plant in plants:
-        if type(plant) is not type(first) or vars(plant).keys() != vars(first).keys():
+        fields = vars(plant)
+        if type(plant) is not type(first) or fields.keys() != keys:
             return None
-        if not all(_same_value(vars(plant)[name], value) for name, value in others.items()):
+        if plain_of(fields) != plain_values or not all(
+                _same_value(fields[name], others[name]) for name in arrays):
             return None
     entries = []
     for name in matrices:
@@ -135,10 +144,14 @@ def _matrix_nonzeros(plants: Sequence[SampledPlant]) -> list[np.ndarray] | None:
             if any(value is not None for value in values):
                 return None
             continue
-        shape = np.shape(values[0])
-        if any(value is None or np.shape(value) != shape for value in values):
+        if any(value is None for value in values):
             return None
-        stacked = np.asarray(values, dtype=float)
+        try:  # shapes compared by the stacking (a ragged list does not stack)
+            stacked = np.asarray(values, dtype=float)
+        except ValueError:
+            return None
+        if stacked.shape != (len(plants), *np.shape(values[0])):
+            return None
         columns = (stacked.reshape(len(plants), -1, 1) if stacked.ndim == 2
                    else stacked).transpose(0, 2, 1)
         pattern = columns[0] != 0

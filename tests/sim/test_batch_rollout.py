@@ -245,7 +245,8 @@ def test_lane_operations_equal_casadi(tmp_path, monkeypatch) -> None:
 
 def test_parameter_values_as_rollout_structure() -> None:
     """The stacked values equal ``rollout_structure``'s of each loop; a loop with another
-    nonzero pattern, another controller setting or another delay is another structure."""
+    nonzero pattern, another controller setting, another delay or a matrix of another
+    shape is another structure."""
     pipelines = [compile_experiment(_mc(i)) for i in range(4)]
     plants, _, controllers, _ = _loops(pipelines)
     values = batch_rollout.parameter_values(plants, controllers)
@@ -259,6 +260,9 @@ def test_parameter_values_as_rollout_structure() -> None:
     assert not same_structure(plants, other)
     delayed_plant = dataclasses.replace(plants[1], delay_steps=1)
     assert not same_structure([plants[0], delayed_plant], controllers[:2])
+    larger = dataclasses.replace(plants[1], Phi=np.eye(3))  # a matrix of another shape
+    assert not same_structure([plants[0], larger], controllers[:2])
+    assert not same_structure([larger, plants[0]], controllers[:2])
     assert same_structure(plants, [dataclasses.replace(c, kp=2 * c.kp) for c in controllers])
 
 
