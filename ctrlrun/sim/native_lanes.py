@@ -243,6 +243,8 @@ def _body(step: Any, sources: Sequence[tuple[int, int, int]], watched_b_rows: in
         elif op == "OUTPUT":
             lines.append(_output(outputs[0], outputs[1], x, step, watched_b_rows,
                                  substeps, stored))
+            if not lines[-1]:  # neither stored nor watched
+                lines.pop()
             written.add((outputs[0], outputs[1]))
             continue
         elif op == "CONST":
