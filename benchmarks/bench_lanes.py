@@ -8,8 +8,11 @@ ways in one process:
   lane-batched C loop (``ctrlrun.sim.native_lanes``), the divergence flagged in C;
 * each: ``simulate`` of every variant through the scalar compiled C loop (what
   ``simulate_batch`` did before the lanes, and still does where a period has no lane form);
-* batch axis: ``simulate_batch(..., evaluator="vm")``, the period on a NumPy batch axis;
-* C only: the lane-batched C call alone, on warm output arrays (no Python around it).
+* batch axis: ``simulate_batch(..., evaluator="vm")``, the period on a NumPy batch axis
+  (from ``batch_rollout._BATCH_AXIS_FROM`` = 200 variants; below, each loop on the VM);
+* C only: the lane-batched C call alone, on warm output arrays (no Python around it);
+* rows only: ``rollout_outputs(..., evaluator="c")``, the lanes writing only y, y before
+  the sample and u (what the sweep's metrics read), one (variants, samples) array each.
 
 The results are checked equal first (bitwise, lanes against each), then times and the
 ratios of paired rounds (``timing.paired_ratios``) are printed.
@@ -53,9 +56,15 @@ def main() -> None:
     def batch_axis() -> list:
         return batch_rollout.simulate_batch(*loops, evaluator="vm")
 
-    fast, slow = lanes(), each()
+    def rows() -> batch_rollout.BatchOutputs:
+        return batch_rollout.rollout_outputs(*loops, evaluator="c")
+
+    fast, slow, recorded = lanes(), each(), rows()
     assert all(a.backend == "c" and np.array_equal(a.y, b.y) and np.array_equal(a.u, b.u)
                for a, b in zip(fast, slow, strict=True)), "lanes differ from each alone"
+    assert all(np.array_equal(recorded.y[i], a.y[0]) and np.array_equal(recorded.u[i], a.u[0])
+               and np.array_equal(recorded.y_before_sample[i], a.y_before_sample[0])
+               for i, a in enumerate(fast)), "rows differ from the whole record"
     c_only = _c_only(loops)
     n = args.variants
     print(f"{n} variants x {pipelines[0].signals.t.size} samples")
@@ -63,6 +72,10 @@ def main() -> None:
     print(f"  each        {median_time(each, 1):8.3f} s")
     print(f"  batch axis  {median_time(batch_axis, 1):8.3f} s")
     print(f"  C only      {median_time(c_only, 3):8.3f} s")
+    print(f"  rows only   {median_time(rows, 3):8.3f} s")
+    ratios = paired_ratios(rows, lanes, args.rounds, fast_repeats=3)
+    print(f"  lanes / rows only: {np.median(ratios):.1f}x (rounds: "
+          + ", ".join(f"{r:.1f}" for r in ratios) + ")")
     for name, peer in (("each", each), ("batch axis", batch_axis)):
         ratios = paired_ratios(lanes, peer, args.rounds, fast_repeats=3)
         print(f"  {name} / lanes: {np.median(ratios):.1f}x (rounds: "
