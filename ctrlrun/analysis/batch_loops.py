@@ -19,7 +19,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ctrlrun.analysis.delay_line import DENSE_ORDER
-from ctrlrun.analysis.loop import ILL_POSED_TOLERANCE, LoopModel
+from ctrlrun.analysis.frequency import Loop
+from ctrlrun.analysis.loop import ILL_POSED_TOLERANCE, LoopModel, with_formed_loop
 from ctrlrun.analysis.periodic import is_periodic
 from ctrlrun.analysis.sampled_loop import law_transfer_function
 from ctrlrun.analysis.stability import (
@@ -32,11 +33,14 @@ from ctrlrun.controllers import Controller
 from ctrlrun.plants.discretize import augmented_matrices, split_delay, zoh_many
 from ctrlrun.plants.linear import LinearPlant, companion_arrays, feedthrough_numerator
 
-__all__ = ["batched_sampled_loops", "poly_many", "roots_many"]
+__all__ = ["batched_sampled_loops", "convolve_many", "poly_many", "roots_many"]
 
 # minimal_plant's tolerance; a pair within twice it is left to the per-variant path.
 _CANCEL_TOL = 1e-7
 _TINY = 1e-290
+# np.convolve's BLAS dot sums a product of factors both this long or longer in blocks;
+# a shorter factor's sums it takes in order, as ``convolve_many`` does.
+_IN_ORDER_TERMS = 16
 _LoopResult = tuple[ClosedLoopStability, LoopModel]
 
 
@@ -195,14 +199,70 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     poles, solved = _eigvals(matrix[rows])
     valid &= solved
     verdicts = _verdicts(poles, h[rows], model_description(discrete, False))
+    models = []
     for k, j in enumerate(rows):
         if valid[k]:
             step = float(h[j])
             law, law_shifted = law_tfs[k][:2]
             plant_tf = plain[0][k, plant_lead[k]:], plain[1][k]
             plant_shifted = shifted[0][k, shifted_lead[k]:], shifted[1][k]
-            out[j] = (verdicts[k], LoopModel(plant_tf, law, steps * step, step,
-                                             (plant_shifted, law_shifted)))
+            models.append(LoopModel(plant_tf, law, steps * step, step,
+                                    (plant_shifted, law_shifted)))
+            out[j] = (verdicts[k], models[-1])
+    _form_loops(models)
+    return out
+
+
+def _form_loops(models: Sequence[LoopModel]) -> None:
+    """Put in each discrete model's ``loop`` slot what ``LoopModel.loop`` forms, the
+    products of models of one polynomial size taken together (``convolve_many``) and
+    validated as a stack; a model whose loop ``Loop`` would reject (or whose products
+    np.convolve sums otherwise) is left to form its own."""
+    groups: dict[tuple[int, ...], list[LoopModel]] = {}
+    for model in models:
+        (plant_num, plant_den), (law_num, law_den) = model.shifted
+        key = (model.controller[0].size, model.plant[0].size, model.controller[1].size,
+               model.plant[1].size, law_num.size, plant_num.size, law_den.size,
+               plant_den.size)
+        groups.setdefault(key, []).append(model)
+    for key, members in groups.items():
+        if max(min(key[k], key[k + 1]) for k in range(0, 8, 2)) >= _IN_ORDER_TERMS:
+            continue
+        factors = [np.stack(column) for column in zip(
+            *((m.controller[0], m.plant[0], m.controller[1], m.plant[1], m.shifted[1][0],
+               m.shifted[0][0], m.shifted[1][1], m.shifted[0][1]) for m in members), strict=True)]
+        num, den, x_num, x_den = (convolve_many(factors[k], factors[k + 1])
+                                  for k in range(0, 8, 2))
+        num_lead, den_lead = _leading_zeros(num), _leading_zeros(den)
+        x_num_lead, x_den_lead = _leading_zeros(x_num), _leading_zeros(x_den)
+        ok = (den_lead < den.shape[1]) & (num.shape[1] - num_lead <= den.shape[1] - den_lead)
+        for array in (num, den, x_num, x_den):
+            ok &= np.all(np.isfinite(array), axis=1)
+            array.flags.writeable = False
+        dt = np.array([m.dt for m in members])
+        delay = np.array([m.delay for m in members])
+        ok &= np.isfinite(dt) & (dt > 0) & np.isfinite(delay) & (delay >= 0)
+        top = num.shape[1] - 1, x_num.shape[1] - 1, x_den.shape[1] - 1
+        for k in np.flatnonzero(ok):
+            model = members[k]
+            with_formed_loop(model, Loop.validated(
+                num[k, min(num_lead[k], top[0]):], den[k, den_lead[k]:], model.dt, model.delay,
+                (x_num[k, min(x_num_lead[k], top[1]):], x_den[k, min(x_den_lead[k], top[2]):])))
+
+
+def convolve_many(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``np.convolve(a[k], v[k])`` of each row pair (rows, n) and (rows, m), value for
+    value while the shorter factor has fewer than ``_IN_ORDER_TERMS`` terms: the longer
+    factor (a on a tie) runs in ascending order, each sum from 0.0, as its dot does."""
+    if v.shape[1] > a.shape[1]:
+        a, v = v, a
+    n, m = a.shape[1], v.shape[1]
+    out = np.empty((a.shape[0], n + m - 1))
+    for k in range(n + m - 1):
+        total = np.zeros(a.shape[0])
+        for j in range(max(0, k - m + 1), min(k, n - 1) + 1):
+            total = total + a[:, j] * v[:, k - j]
+        out[:, k] = total
     return out
 
 

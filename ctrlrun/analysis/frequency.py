@@ -138,6 +138,22 @@ class Loop:
         object.__setattr__(self, "dt", None if self.dt is None else float(self.dt))
         object.__setattr__(self, "delay", float(self.delay))
 
+    @classmethod
+    def validated(cls, num: np.ndarray, den: np.ndarray, dt: float | None, delay: float,
+                  shifted: tuple[np.ndarray, np.ndarray] | None = None) -> Loop:
+        """A loop of coefficients already as ``__post_init__`` leaves them, NOT checked.
+
+        The caller vouches for every check of the class docstring: read-only 1-D float
+        arrays without leading zeros ([0.0] for a zero num), finite, den nonzero, a
+        discrete loop causal, ``dt`` and ``delay`` floats in range. A sweep forms
+        thousands of loops and validates them as one stack.
+        """
+        loop = object.__new__(cls)
+        for name, value in (("num", num), ("den", den), ("dt", dt), ("delay", delay),
+                            ("shifted", shifted)):
+            object.__setattr__(loop, name, value)
+        return loop
+
 
 @dataclass(frozen=True)
 class Crossing:

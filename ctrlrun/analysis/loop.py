@@ -29,6 +29,7 @@ __all__ = [
     "pid_transfer_function",
     "plant_loop",
     "system_type",
+    "with_formed_loop",
 ]
 
 PADE_ORDER = 6
@@ -100,6 +101,14 @@ class LoopModel:
         """den + num of the rational loop: its roots are the closed-loop poles."""
         num, den = self.rational_loop(pade_order)
         return _trim(np.polyadd(den, num))
+
+
+def with_formed_loop(model: LoopModel, loop: Loop) -> LoopModel:
+    """``model`` with ``loop`` put in its ``loop`` slot (the cached_property's), so that
+    reading ``model.loop`` forms nothing: a batch forms many loops together. The caller
+    vouches that ``loop`` holds what ``LoopModel.loop`` would form."""
+    model.__dict__["loop"] = loop
+    return model
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,12 @@ import control
 import numpy as np
 import pytest
 
-from ctrlrun.analysis.batch_loops import batched_sampled_loops, poly_many, roots_many
+from ctrlrun.analysis.batch_loops import (
+    batched_sampled_loops,
+    convolve_many,
+    poly_many,
+    roots_many,
+)
 from ctrlrun.analysis.sampled_loop import sampled_loop_model
 from ctrlrun.analysis.stability import closed_loop_stability
 from ctrlrun.compile import compile_experiment
@@ -80,7 +85,19 @@ def _assert_as_per_variant(loops: list[tuple], expect_covered: bool | None = Tru
             for got_poly, want_poly in zip(got_pair, want_pair, strict=True):
                 _close(got_poly, want_poly)
         assert (got_model.delay, got_model.dt) == (model.delay, model.dt)
+        _assert_same_loop(got_model, model)
     return results
+
+
+def _assert_same_loop(got_model, model) -> None:
+    """The batch formed the loop (its slot is filled) and it is LoopModel.loop's, to the bit."""
+    assert "loop" in vars(got_model)
+    got, want = got_model.loop, model.loop
+    for got_poly, want_poly in [(got.num, want.num), (got.den, want.den),
+                                *zip(got.shifted, want.shifted, strict=True)]:
+        assert got_poly.dtype == want_poly.dtype and not got_poly.flags.writeable
+        np.testing.assert_array_equal(got_poly, want_poly)
+    assert (got.dt, got.delay) == (want.dt, want.delay)
 
 
 def test_monte_carlo_variants_equal_the_per_variant_functions():
@@ -185,6 +202,17 @@ def test_poly_and_roots_many_are_numpys_row_by_row():
     assert np.all(finite)
     for row, got in zip(polynomials, roots, strict=True):
         np.testing.assert_array_equal(got, np.roots(row))
+
+
+def test_convolve_many_is_numpys_row_by_row():
+    # Reference: np.convolve of each row pair, to the bit, for factors shorter than
+    # BLAS's blocks (coefficients spread over 16 decades, so the order of the sums shows).
+    rng = np.random.default_rng(3)
+    for n, m in [(1, 1), (3, 2), (2, 3), (3, 3), (5, 15), (15, 15), (20, 4)]:
+        a, v = (rng.standard_normal((40, size)) * 10.0 ** rng.uniform(-8, 8, (40, size))
+                for size in (n, m))
+        want = np.array([np.convolve(x, y) for x, y in zip(a, v, strict=True)])
+        np.testing.assert_array_equal(convolve_many(a, v), want)
 
 
 def test_variants_the_per_variant_functions_reject_are_none():

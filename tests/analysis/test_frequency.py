@@ -540,3 +540,21 @@ def test_margins_result_is_frozen() -> None:
 def test_loop_rejects_invalid_input(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         Loop(**kwargs)
+
+
+def test_validated_loop_is_the_checked_one() -> None:
+    # Reference: Loop(...) of the same coefficients, and python-control's margins of the
+    # discrete loop 0.5/(z² − 1.2z + 0.5) at 0.1 s.
+    num, den = np.array([0.5]), np.array([1.0, -1.2, 0.5])
+    for array in (num, den):
+        array.flags.writeable = False
+    checked = Loop(num, den, 0.1)
+    loop = Loop.validated(num, den, 0.1, 0.0)
+    assert [getattr(loop, name) for name in ("dt", "delay", "shifted")] == [0.1, 0.0, None]
+    np.testing.assert_array_equal(loop.num, checked.num)
+    np.testing.assert_array_equal(loop.den, checked.den)
+    gm, pm, _, _ = control.margin(control.tf([0.5], [1.0, -1.2, 0.5], 0.1))
+    found = margins(loop)
+    assert found.gain_margin == pytest.approx(gm, rel=1e-9)
+    assert found.phase_margin_deg == pytest.approx(pm, rel=1e-9)
+    assert found == margins(checked)
