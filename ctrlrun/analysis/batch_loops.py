@@ -59,8 +59,9 @@ def batched_sampled_loops(plants: Sequence[LinearPlant], controllers: Sequence[C
     result: list[_LoopResult | None] = [None] * len(plants)
     groups: dict[tuple[int, int, bool, int], list[int]] = {}
     laws = {}
+    known: dict[int, tuple[np.ndarray, ...] | None] = {}  # a sweep shares controllers
     for i, (plant, controller) in enumerate(zip(plants, controllers, strict=True)):
-        covered = _covered_law(plant, controller)
+        covered = _covered_law(plant, controller, known)
         if covered is not None:
             laws[i], steps = covered
             groups.setdefault((plant.n_states, laws[i][0].shape[0], plant.dt is not None,
@@ -73,12 +74,24 @@ def batched_sampled_loops(plants: Sequence[LinearPlant], controllers: Sequence[C
     return result
 
 
-def _covered_law(plant: LinearPlant, controller: Controller
+def _linear_law(controller: Controller) -> tuple[np.ndarray, ...] | None:
+    """The controller's (Ac, Bc, Cc, Dc) from y to u if the batch covers the law (one
+    input, one output, single-rate, not reading the state), else None."""
+    if controller.measures_state or is_periodic(controller):
+        return None
+    try:
+        law = controller.feedback_state_space()
+    except (AttributeError, TypeError):  # a law without a linear part: run's error
+        return None
+    return law if law[1].shape[1] == 1 and law[2].shape[0] == 1 else None
+
+
+def _covered_law(plant: LinearPlant, controller: Controller,
+                 known: dict[int, tuple[np.ndarray, ...] | None]
                  ) -> tuple[tuple[np.ndarray, ...], int] | None:
     """The controller's (Ac, Bc, Cc, Dc) and the dead time in whole periods if the batch
-    covers the variant, else None."""
-    if (plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0
-            or controller.measures_state or is_periodic(controller)):
+    covers the variant, else None; ``known`` holds ``_linear_law`` by controller id."""
+    if plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0:
         return None
     h = controller.sample_time
     if plant.dt is not None:
@@ -89,13 +102,10 @@ def _covered_law(plant: LinearPlant, controller: Controller
         steps, fraction = split_delay(plant.delay, h)
         if fraction > 0:
             return None
-    try:
-        law = controller.feedback_state_space()
-    except (AttributeError, TypeError):  # a law without a linear part: run's error
-        return None
-    Ac, Bc, Cc, _ = law
-    if (Bc.shape[1] != 1 or Cc.shape[0] != 1
-            or plant.n_states + steps + 1 + Ac.shape[0] > DENSE_ORDER):
+    if id(controller) not in known:
+        known[id(controller)] = _linear_law(controller)
+    law = known[id(controller)]
+    if law is None or plant.n_states + steps + 1 + law[0].shape[0] > DENSE_ORDER:
         return None
     return law, steps
 
@@ -174,7 +184,8 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     else:
         Phi, Gamma0, finite = zoh_many(A, B, h)
     Ap, Bp, Cp = augmented_matrices(Phi, Gamma0, None, C, D, steps)
-    Ac, Bc, Cc, Dc = (np.stack([laws[i][k] for i in index]) for k in range(4))
+    distinct, position = _distinct_laws([laws[i] for i in index])
+    Ac, Bc, Cc, Dc = (np.stack([law[k] for law in distinct])[position] for k in range(4))
     with np.errstate(invalid="ignore", over="ignore"):  # the rows out of range are dropped
         matrix = closed_loop_blocks(Ap, Bp, Cp, Ac, Bc, Cc, Dc)
     rows = np.flatnonzero(finite & np.all(np.isfinite(matrix), axis=(1, 2)))
@@ -191,7 +202,7 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     plain = _transfer_functions(A_tf, B_tf, C_tf, zero)
     shifted = _transfer_functions(A_tf - np.eye(A_tf.shape[-1]), B_tf, C_tf, zero)
     valid = plain[2] & shifted[2]
-    law_tfs = _law_tfs([laws[i] for i in index[rows]])
+    law_tfs = _law_tfs(*_distinct_laws([distinct[k] for k in position[rows]]))
     plant_lead = np.minimum(_leading_zeros(plain[0]), plain[0].shape[1] - 1)
     shifted_lead = np.minimum(_leading_zeros(shifted[0]), shifted[0].shape[1] - 1)
     valid &= _well_posed(plain[0][np.arange(rows.size), plant_lead], plain[1],
@@ -283,18 +294,31 @@ def _verdicts(poles: np.ndarray, h: np.ndarray, model: str) -> list[ClosedLoopSt
             for k in range(poles.shape[0])]
 
 
-def _law_tfs(laws: Sequence[tuple[np.ndarray, ...]]) -> list[tuple]:
-    """Each law's C(z) plain and shifted, with its leading coefficients (``_well_posed``),
-    computed once per distinct law (matrices alike to the bit), all of one order."""
-    known: dict[tuple, int] = {}
+def _distinct_laws(laws: Sequence[tuple[np.ndarray, ...]]
+                   ) -> tuple[list[tuple[np.ndarray, ...]], np.ndarray]:
+    """The distinct laws (matrices alike to the bit) and the position of each law among
+    them; a law object met again is not compared again (variants share controllers)."""
+    by_id: dict[int, int] = {}
+    by_value: dict[tuple, int] = {}
     distinct: list[tuple[np.ndarray, ...]] = []
-    position = []
-    for law in laws:
-        key = tuple((m.shape, m.tobytes()) for m in law)
-        if key not in known:
-            known[key] = len(distinct)
-            distinct.append(law)
-        position.append(known[key])
+    position = np.empty(len(laws), int)
+    for k, law in enumerate(laws):
+        found = by_id.get(id(law))
+        if found is None:
+            found = by_value.setdefault(tuple((m.shape, m.tobytes()) for m in law),
+                                        len(distinct))
+            if found == len(distinct):
+                distinct.append(law)
+            by_id[id(law)] = found
+        position[k] = found
+    return distinct, position
+
+
+def _law_tfs(distinct: Sequence[tuple[np.ndarray, ...]], position: np.ndarray
+             ) -> list[tuple]:
+    """C(z) plain and shifted, with its leading coefficients (``_well_posed``), of the
+    law at each ``position`` among the ``distinct`` laws (all of one order), computed
+    once per distinct law."""
     entries = []
     for (num, den), shifted in _law_transfer_functions(distinct):
         nonzero = np.flatnonzero(num)
