@@ -104,6 +104,15 @@ def test_monte_carlo_variants_equal_the_per_variant_functions():
     _assert_as_per_variant(_monte_carlo(100))
 
 
+def test_variants_sharing_controller_objects():
+    # As compile_experiments shares a plant-free controller: one object for many plants,
+    # beside another one of other gains (its law taken once per object).
+    loops = _monte_carlo(6)
+    other = _loop(kp=40.0, ki=20.0, kd=0.5)[1]
+    shared = [(plant, loops[0][1] if k % 2 else other) for k, (plant, _) in enumerate(loops)]
+    _assert_as_per_variant(shared)
+
+
 def test_closed_loop_poles_are_python_controls():
     # Reference: python-control's ZOH of 1/(m s² + b s + k) at h, fed back through the
     # PID's C(z) = kp + ki·h/(z − 1) + kd·(z − 1)/((Tf + h)·z − Tf); our loop also has
