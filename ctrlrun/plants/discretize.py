@@ -156,7 +156,7 @@ def discretize(plant: LinearPlant, h: float) -> DiscretePlant:
     gamma = None
     if plant.offset is not None:
         gamma = _zoh(plant.A, plant.offset.reshape(-1, 1), h)[1][:, 0]
-    D = plant.D if np.any(plant.D) else None
+    D = plant.D if plant.D.any() else None
     for array in (Phi, Gamma0, Gamma1, gamma):
         if array is not None:  # the result is shared by every run of this plant (memo)
             array.flags.writeable = False
@@ -176,11 +176,12 @@ def discretize_many(plants: Sequence[LinearPlant], h: float | Sequence[float]
     steps = np.broadcast_to(np.asarray(h, float), (len(plants),))
     result: list[DiscretePlant | None] = [None] * len(plants)
     groups: dict[tuple[int, int, bool], list[int]] = {}
-    for i, (plant, tau) in enumerate(zip(plants, steps, strict=True)):
-        _, m = split_delay(plant.delay, float(tau))
+    whole = {}  # the dead time in whole samples
+    for i, (plant, tau) in enumerate(zip(plants, steps.tolist(), strict=True)):
+        whole[i], m = split_delay(plant.delay, tau)
         if plant.dt is not None or m > 0:
             with contextlib.suppress(NumericalRangeError):
-                result[i] = discretize(plant, float(tau))
+                result[i] = discretize(plant, tau)
             continue
         groups.setdefault((plant.n_states, plant.n_inputs, plant.offset is not None),
                           []).append(i)
@@ -197,14 +198,13 @@ def discretize_many(plants: Sequence[LinearPlant], h: float | Sequence[float]
         for arrays in (Phi, Gamma0, gamma):
             if arrays is not None:
                 arrays.flags.writeable = False
-        for j, i in enumerate(members):
+        for j, (i, h_j) in enumerate(zip(members, tau.tolist(), strict=True)):
             if finite[j]:
                 plant = plants[i]
-                N, _ = split_delay(plant.delay, float(tau[j]))
-                D = plant.D if np.any(plant.D) else None
+                D = plant.D if plant.D.any() else None
                 result[i] = DiscretePlant(Phi[j], Gamma0[j], None,
-                                          None if gamma is None else gamma[j], plant.C, D, N,
-                                          float(tau[j]), plant.n_states, plant.n_inputs)
+                                          None if gamma is None else gamma[j], plant.C, D,
+                                          whole[i], h_j, plant.n_states, plant.n_inputs)
     return result
 
 
@@ -221,7 +221,7 @@ def _discrete(plant: LinearPlant, h: float) -> DiscretePlant:
         raise ValueError(f"a discrete plant with dt = {plant.dt:g} s cannot be sampled at "
                          f"{h:g} s: it runs at its own sample time only")
     steps = round(plant.delay / plant.dt)
-    D = plant.D if np.any(plant.D) else None
+    D = plant.D if plant.D.any() else None
     gamma = None if plant.offset is None else plant.offset.copy()
     return DiscretePlant(plant.A, plant.B, None, gamma, plant.C, D, steps, h, plant.n_states,
                          plant.n_inputs)

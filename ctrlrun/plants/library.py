@@ -16,8 +16,10 @@ Rows = tuple[tuple[str, str], ...]
 def library_plant(plant: spec.LibraryPlant) -> LinearPlant:
     """Build the numeric model of a library plant spec."""
     p = plant.params
+    # The params are flat (numbers, words): their field values as model_dump gives them,
+    # read without its serialisation (a sweep builds thousands of plants).
     rows = (("model", plant.model), *((k, f"{v:g}" if isinstance(v, float) else str(v))
-                                      for k, v in p.model_dump(exclude_none=True).items()))
+                                      for k, v in vars(p).items() if v is not None))
     if isinstance(plant, spec.FirstOrder):
         return from_transfer_function([p.K], [p.tau, 1.0], 0.0, rows)
     if isinstance(plant, spec.SecondOrder):
@@ -64,5 +66,5 @@ def _dc_motor(p: spec.DcMotorParams, rows: Rows) -> LinearPlant:
 def _siso(A: np.ndarray, B: np.ndarray, C: ArrayLike, names: tuple[str, ...],
           rows: Rows) -> LinearPlant:
     n = A.shape[0]
-    return LinearPlant(A, B, np.atleast_2d(np.asarray(C, float)), np.zeros((1, 1)), np.zeros(n),
-                       0.0, None, names, rows)
+    return LinearPlant(A, B, np.array([C], float), np.zeros((1, 1)), np.zeros(n), 0.0, None,
+                       names, rows)
