@@ -131,7 +131,7 @@ def _group(index: np.ndarray, plants: Sequence[LinearPlant],
     lead = _leading_zeros(num)
     ok = real & (lead < num.shape[1])
     keys = np.stack([lead, _trailing_zeros(num), _trailing_zeros(den)], axis=1)
-    for key in np.unique(keys[ok], axis=0):
+    for key in _unique_rows(keys[ok]):
         rows = np.flatnonzero(ok & np.all(keys == key, axis=1))
         for j, pair in zip(keep[rows], _minimal_group(
                 num[rows, key[0]:], key[1], den[rows], key[2], index[keep[rows]], h[keep[rows]],
@@ -210,55 +210,73 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     poles, solved = _eigvals(matrix[rows])
     valid &= solved
     verdicts = _verdicts(poles, h[rows], model_description(discrete, False))
-    models = []
+    in_range = np.isfinite(h[rows]) & (h[rows] > 0)  # Loop's dt (its delay: steps·dt)
+    formed = _loop_polynomials((plain[0], plant_lead, plain[1]),
+                               (shifted[0], shifted_lead, shifted[1]), law_tfs,
+                               valid & in_range)
     for k, j in enumerate(rows):
         if valid[k]:
             step = float(h[j])
-            law, law_shifted = law_tfs[k][:2]
+            law, law_shifted = law_tfs[0][law_tfs[1][k]][:2]
             plant_tf = plain[0][k, plant_lead[k]:], plain[1][k]
             plant_shifted = shifted[0][k, shifted_lead[k]:], shifted[1][k]
-            models.append(LoopModel(plant_tf, law, steps * step, step,
-                                    (plant_shifted, law_shifted)))
-            out[j] = (verdicts[k], models[-1])
-    _form_loops(models)
+            model = LoopModel(plant_tf, law, steps * step, step, (plant_shifted, law_shifted))
+            if formed[k] is not None:
+                num, den, x_num, x_den = formed[k]
+                with_formed_loop(model, Loop.validated(num, den, step, steps * step,
+                                                       (x_num, x_den)))
+            out[j] = (verdicts[k], model)
     return out
 
 
-def _form_loops(models: Sequence[LoopModel]) -> None:
-    """Put in each discrete model's ``loop`` slot what ``LoopModel.loop`` forms, the
-    products of models of one polynomial size taken together (``convolve_many``) and
-    validated as a stack; a model whose loop ``Loop`` would reject (or whose products
-    np.convolve sums otherwise) is left to form its own."""
-    groups: dict[tuple[int, ...], list[LoopModel]] = {}
-    for model in models:
-        (plant_num, plant_den), (law_num, law_den) = model.shifted
-        key = (model.controller[0].size, model.plant[0].size, model.controller[1].size,
-               model.plant[1].size, law_num.size, plant_num.size, law_den.size,
-               plant_den.size)
-        groups.setdefault(key, []).append(model)
-    for key, members in groups.items():
-        if max(min(key[k], key[k + 1]) for k in range(0, 8, 2)) >= _IN_ORDER_TERMS:
+def _loop_polynomials(plant: tuple[np.ndarray, np.ndarray, np.ndarray],
+                      plant_shifted: tuple[np.ndarray, np.ndarray, np.ndarray],
+                      law_tfs: tuple[list[tuple], np.ndarray], valid: np.ndarray
+                      ) -> list[tuple[np.ndarray, ...] | None]:
+    """The coefficients ``LoopModel.loop`` gives its ``Loop`` (num, den, and the pair in
+    x = z − 1, read-only, leading zeros dropped) of each valid row, None for a row whose
+    loop ``Loop`` would reject (or whose products np.convolve sums in another order).
+
+    ``plant`` and ``plant_shifted``: (num rows, their leading zeros, den rows); the
+    laws as ``_law_tfs`` gives them. The products of rows of one size are taken together
+    (``convolve_many``), the controller's factor first as ``LoopModel.loop`` takes it.
+    """
+    entries, position = law_tfs
+    sizes = np.array([[law[0].size, law[1].size, x_law[0].size, x_law[1].size]
+                      for law, x_law, *_ in entries], int).reshape(-1, 4)
+    keys = np.column_stack([plant[1], plant_shifted[1], sizes[position]])
+    found: list[tuple[np.ndarray, ...] | None] = [None] * valid.size
+    for key in _unique_rows(keys[valid]):
+        rows = np.flatnonzero(valid & np.all(keys == key, axis=1))
+        at, among = np.unique(position[rows], return_inverse=True)
+        laws = [np.stack([entries[k][pair][part] for k in at])[among]
+                for pair, part in ((0, 0), (0, 1), (1, 0), (1, 1))]
+        factors = [plant[0][rows, key[0]:], plant[2][rows], plant_shifted[0][rows, key[1]:],
+                   plant_shifted[2][rows]]
+        if any(min(law.shape[1], factor.shape[1]) >= _IN_ORDER_TERMS
+               for law, factor in zip(laws, factors, strict=True)):
             continue
-        factors = [np.stack(column) for column in zip(
-            *((m.controller[0], m.plant[0], m.controller[1], m.plant[1], m.shifted[1][0],
-               m.shifted[0][0], m.shifted[1][1], m.shifted[0][1]) for m in members), strict=True)]
-        num, den, x_num, x_den = (convolve_many(factors[k], factors[k + 1])
-                                  for k in range(0, 8, 2))
-        num_lead, den_lead = _leading_zeros(num), _leading_zeros(den)
-        x_num_lead, x_den_lead = _leading_zeros(x_num), _leading_zeros(x_den)
-        ok = (den_lead < den.shape[1]) & (num.shape[1] - num_lead <= den.shape[1] - den_lead)
+        num, den, x_num, x_den = (convolve_many(law, factor)
+                                  for law, factor in zip(laws, factors, strict=True))
+        leads = [_leading_zeros(array) for array in (num, den, x_num, x_den)]
+        ok = (leads[1] < den.shape[1]) & (num.shape[1] - leads[0] <= den.shape[1] - leads[1])
         for array in (num, den, x_num, x_den):
             ok &= np.all(np.isfinite(array), axis=1)
             array.flags.writeable = False
-        dt = np.array([m.dt for m in members])
-        delay = np.array([m.delay for m in members])
-        ok &= np.isfinite(dt) & (dt > 0) & np.isfinite(delay) & (delay >= 0)
-        top = num.shape[1] - 1, x_num.shape[1] - 1, x_den.shape[1] - 1
-        for k in np.flatnonzero(ok):
-            model = members[k]
-            with_formed_loop(model, Loop.validated(
-                num[k, min(num_lead[k], top[0]):], den[k, den_lead[k]:], model.dt, model.delay,
-                (x_num[k, min(x_num_lead[k], top[1]):], x_den[k, min(x_den_lead[k], top[2]):])))
+        columns = [_trimmed_rows(array, lead) for array, lead in
+                   zip((num, den, x_num, x_den), leads, strict=True)]
+        for row, flag, *polynomials in zip(rows.tolist(), ok.tolist(), *columns, strict=True):
+            if flag:
+                found[row] = tuple(polynomials)
+    return found
+
+
+def _trimmed_rows(array: np.ndarray, lead: np.ndarray) -> list[np.ndarray]:
+    """Each row of ``array`` without its ``lead`` leading zeros ([0.0] if all are): views."""
+    starts = np.minimum(lead, array.shape[1] - 1)
+    if not starts.any():
+        return list(array)
+    return [row[start:] for row, start in zip(array, starts.tolist(), strict=True)]
 
 
 def convolve_many(a: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -315,10 +333,9 @@ def _distinct_laws(laws: Sequence[tuple[np.ndarray, ...]]
 
 
 def _law_tfs(distinct: Sequence[tuple[np.ndarray, ...]], position: np.ndarray
-             ) -> list[tuple]:
-    """C(z) plain and shifted, with its leading coefficients (``_well_posed``), of the
-    law at each ``position`` among the ``distinct`` laws (all of one order), computed
-    once per distinct law."""
+             ) -> tuple[list[tuple], np.ndarray]:
+    """C(z) plain and shifted, with its leading coefficients (``_well_posed``), of each
+    of the ``distinct`` laws (all of one order), and the ``position`` of each row's."""
     entries = []
     for (num, den), shifted in _law_transfer_functions(distinct):
         nonzero = np.flatnonzero(num)
@@ -329,7 +346,7 @@ def _law_tfs(distinct: Sequence[tuple[np.ndarray, ...]], position: np.ndarray
         first = int(nonzero[0])
         entries.append(((num, den), shifted, num[first] if finite else np.nan, den[0],
                         num.size - first, den.size))
-    return [entries[k] for k in position]
+    return entries, position
 
 
 def _law_transfer_functions(laws: Sequence[tuple[np.ndarray, ...]]) -> list[tuple]:
@@ -379,7 +396,7 @@ def _divide_by_x_plus_1(p: np.ndarray) -> np.ndarray:
 
 
 def _well_posed(plant_lead: np.ndarray, plant_den: np.ndarray, plant_num_size: np.ndarray,
-                law_tfs: Sequence[tuple], steps: int) -> np.ndarray:
+                law_tfs: tuple[list[tuple], np.ndarray], steps: int) -> np.ndarray:
     """False where ``check_well_posed`` could raise (1 + L(∞) within twice its tolerance
     of 0) or where ``LoopModel.loop`` would reject the loop or lead with another term.
 
@@ -387,8 +404,9 @@ def _well_posed(plant_lead: np.ndarray, plant_den: np.ndarray, plant_num_size: n
     nonzero term (the law's leading zeros times the plant's give zeros); a dead time of
     ``steps`` periods raises den's degree by as many (z^N).
     """
+    entries, position = law_tfs
     law_lead, law_den0, law_num_size, law_den_size = (
-        np.array([entry[k] for entry in law_tfs], float) for k in range(2, 6))
+        np.array([entry[k] for entry in entries], float)[position] for k in range(2, 6))
     with np.errstate(all="ignore"):
         lead_num, lead_den = law_lead * plant_lead, law_den0 * plant_den[:, 0]
         num_size = law_num_size + plant_num_size
@@ -476,6 +494,13 @@ def _eigvals(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             except np.linalg.LinAlgError:
                 ok[k] = False
         return values, ok
+
+
+def _unique_rows(keys: np.ndarray) -> np.ndarray:
+    """``np.unique(keys, axis=0)``, without its sort when every row is alike (a sweep's)."""
+    if keys.shape[0] and np.all(keys == keys[:1]):
+        return keys[:1]
+    return np.unique(keys, axis=0)
 
 
 def _leading_zeros(p: np.ndarray) -> np.ndarray:
