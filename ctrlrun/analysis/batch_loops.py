@@ -223,8 +223,8 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
             model = LoopModel(plant_tf, law, steps * step, step, (plant_shifted, law_shifted))
             if formed[k] is not None:
                 num, den, x_num, x_den = formed[k]
-                with_formed_loop(model, Loop.validated(num, den, step, steps * step,
-                                                       (x_num, x_den)))
+                with_formed_loop(model, Loop.prevalidated(num, den, step, steps * step,
+                                                          (x_num, x_den)))
             out[j] = (verdicts[k], model)
     return out
 

@@ -139,7 +139,7 @@ class Loop:
         object.__setattr__(self, "delay", float(self.delay))
 
     @classmethod
-    def validated(cls, num: np.ndarray, den: np.ndarray, dt: float | None, delay: float,
+    def prevalidated(cls, num: np.ndarray, den: np.ndarray, dt: float | None, delay: float,
                   shifted: tuple[np.ndarray, np.ndarray] | None = None) -> Loop:
         """A loop of coefficients already as ``__post_init__`` leaves them, NOT checked.
 

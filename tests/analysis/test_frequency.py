@@ -542,14 +542,14 @@ def test_loop_rejects_invalid_input(kwargs: dict, message: str) -> None:
         Loop(**kwargs)
 
 
-def test_validated_loop_is_the_checked_one() -> None:
+def test_prevalidated_loop_is_the_checked_one() -> None:
     # Reference: Loop(...) of the same coefficients, and python-control's margins of the
     # discrete loop 0.5/(z² − 1.2z + 0.5) at 0.1 s.
     num, den = np.array([0.5]), np.array([1.0, -1.2, 0.5])
     for array in (num, den):
         array.flags.writeable = False
     checked = Loop(num, den, 0.1)
-    loop = Loop.validated(num, den, 0.1, 0.0)
+    loop = Loop.prevalidated(num, den, 0.1, 0.0)
     assert [getattr(loop, name) for name in ("dt", "delay", "shifted")] == [0.1, 0.0, None]
     np.testing.assert_array_equal(loop.num, checked.num)
     np.testing.assert_array_equal(loop.den, checked.den)
