@@ -19,7 +19,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ctrlrun.analysis.delay_line import DENSE_ORDER
-from ctrlrun.analysis.loop import ILL_POSED_TOLERANCE, LoopModel
+from ctrlrun.analysis.frequency import Loop
+from ctrlrun.analysis.loop import ILL_POSED_TOLERANCE, LoopModel, with_formed_loop
 from ctrlrun.analysis.periodic import is_periodic
 from ctrlrun.analysis.sampled_loop import law_transfer_function
 from ctrlrun.analysis.stability import (
@@ -32,11 +33,14 @@ from ctrlrun.controllers import Controller
 from ctrlrun.plants.discretize import augmented_matrices, split_delay, zoh_many
 from ctrlrun.plants.linear import LinearPlant, companion_arrays, feedthrough_numerator
 
-__all__ = ["batched_sampled_loops", "poly_many", "roots_many"]
+__all__ = ["batched_sampled_loops", "convolve_many", "poly_many", "roots_many"]
 
 # minimal_plant's tolerance; a pair within twice it is left to the per-variant path.
 _CANCEL_TOL = 1e-7
 _TINY = 1e-290
+# np.convolve's BLAS dot sums a product of factors both this long or longer in blocks;
+# a shorter factor's sums it takes in order, as ``convolve_many`` does.
+_IN_ORDER_TERMS = 16
 _LoopResult = tuple[ClosedLoopStability, LoopModel]
 
 
@@ -55,8 +59,9 @@ def batched_sampled_loops(plants: Sequence[LinearPlant], controllers: Sequence[C
     result: list[_LoopResult | None] = [None] * len(plants)
     groups: dict[tuple[int, int, bool, int], list[int]] = {}
     laws = {}
+    known: dict[int, tuple[np.ndarray, ...] | None] = {}  # a sweep shares controllers
     for i, (plant, controller) in enumerate(zip(plants, controllers, strict=True)):
-        covered = _covered_law(plant, controller)
+        covered = _covered_law(plant, controller, known)
         if covered is not None:
             laws[i], steps = covered
             groups.setdefault((plant.n_states, laws[i][0].shape[0], plant.dt is not None,
@@ -69,12 +74,24 @@ def batched_sampled_loops(plants: Sequence[LinearPlant], controllers: Sequence[C
     return result
 
 
-def _covered_law(plant: LinearPlant, controller: Controller
+def _linear_law(controller: Controller) -> tuple[np.ndarray, ...] | None:
+    """The controller's (Ac, Bc, Cc, Dc) from y to u if the batch covers the law (one
+    input, one output, single-rate, not reading the state), else None."""
+    if controller.measures_state or is_periodic(controller):
+        return None
+    try:
+        law = controller.feedback_state_space()
+    except (AttributeError, TypeError):  # a law without a linear part: run's error
+        return None
+    return law if law[1].shape[1] == 1 and law[2].shape[0] == 1 else None
+
+
+def _covered_law(plant: LinearPlant, controller: Controller,
+                 known: dict[int, tuple[np.ndarray, ...] | None]
                  ) -> tuple[tuple[np.ndarray, ...], int] | None:
     """The controller's (Ac, Bc, Cc, Dc) and the dead time in whole periods if the batch
-    covers the variant, else None."""
-    if (plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0
-            or controller.measures_state or is_periodic(controller)):
+    covers the variant, else None; ``known`` holds ``_linear_law`` by controller id."""
+    if plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0:
         return None
     h = controller.sample_time
     if plant.dt is not None:
@@ -85,13 +102,10 @@ def _covered_law(plant: LinearPlant, controller: Controller
         steps, fraction = split_delay(plant.delay, h)
         if fraction > 0:
             return None
-    try:
-        law = controller.feedback_state_space()
-    except (AttributeError, TypeError):  # a law without a linear part: run's error
-        return None
-    Ac, Bc, Cc, _ = law
-    if (Bc.shape[1] != 1 or Cc.shape[0] != 1
-            or plant.n_states + steps + 1 + Ac.shape[0] > DENSE_ORDER):
+    if id(controller) not in known:
+        known[id(controller)] = _linear_law(controller)
+    law = known[id(controller)]
+    if law is None or plant.n_states + steps + 1 + law[0].shape[0] > DENSE_ORDER:
         return None
     return law, steps
 
@@ -117,7 +131,7 @@ def _group(index: np.ndarray, plants: Sequence[LinearPlant],
     lead = _leading_zeros(num)
     ok = real & (lead < num.shape[1])
     keys = np.stack([lead, _trailing_zeros(num), _trailing_zeros(den)], axis=1)
-    for key in np.unique(keys[ok], axis=0):
+    for key in _unique_rows(keys[ok]):
         rows = np.flatnonzero(ok & np.all(keys == key, axis=1))
         for j, pair in zip(keep[rows], _minimal_group(
                 num[rows, key[0]:], key[1], den[rows], key[2], index[keep[rows]], h[keep[rows]],
@@ -170,7 +184,8 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     else:
         Phi, Gamma0, finite = zoh_many(A, B, h)
     Ap, Bp, Cp = augmented_matrices(Phi, Gamma0, None, C, D, steps)
-    Ac, Bc, Cc, Dc = (np.stack([laws[i][k] for i in index]) for k in range(4))
+    distinct, position = _distinct_laws([laws[i] for i in index])
+    Ac, Bc, Cc, Dc = (np.stack([law[k] for law in distinct])[position] for k in range(4))
     with np.errstate(invalid="ignore", over="ignore"):  # the rows out of range are dropped
         matrix = closed_loop_blocks(Ap, Bp, Cp, Ac, Bc, Cc, Dc)
     rows = np.flatnonzero(finite & np.all(np.isfinite(matrix), axis=(1, 2)))
@@ -187,7 +202,7 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     plain = _transfer_functions(A_tf, B_tf, C_tf, zero)
     shifted = _transfer_functions(A_tf - np.eye(A_tf.shape[-1]), B_tf, C_tf, zero)
     valid = plain[2] & shifted[2]
-    law_tfs = _law_tfs([laws[i] for i in index[rows]])
+    law_tfs = _law_tfs(*_distinct_laws([distinct[k] for k in position[rows]]))
     plant_lead = np.minimum(_leading_zeros(plain[0]), plain[0].shape[1] - 1)
     shifted_lead = np.minimum(_leading_zeros(shifted[0]), shifted[0].shape[1] - 1)
     valid &= _well_posed(plain[0][np.arange(rows.size), plant_lead], plain[1],
@@ -195,14 +210,88 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     poles, solved = _eigvals(matrix[rows])
     valid &= solved
     verdicts = _verdicts(poles, h[rows], model_description(discrete, False))
+    in_range = np.isfinite(h[rows]) & (h[rows] > 0)  # Loop's dt (its delay: steps·dt)
+    formed = _loop_polynomials((plain[0], plant_lead, plain[1]),
+                               (shifted[0], shifted_lead, shifted[1]), law_tfs,
+                               valid & in_range)
     for k, j in enumerate(rows):
         if valid[k]:
             step = float(h[j])
-            law, law_shifted = law_tfs[k][:2]
+            law, law_shifted = law_tfs[0][law_tfs[1][k]][:2]
             plant_tf = plain[0][k, plant_lead[k]:], plain[1][k]
             plant_shifted = shifted[0][k, shifted_lead[k]:], shifted[1][k]
-            out[j] = (verdicts[k], LoopModel(plant_tf, law, steps * step, step,
-                                             (plant_shifted, law_shifted)))
+            model = LoopModel(plant_tf, law, steps * step, step, (plant_shifted, law_shifted))
+            if formed[k] is not None:
+                num, den, x_num, x_den = formed[k]
+                with_formed_loop(model, Loop.prevalidated(num, den, step, steps * step,
+                                                          (x_num, x_den)))
+            out[j] = (verdicts[k], model)
+    return out
+
+
+def _loop_polynomials(plant: tuple[np.ndarray, np.ndarray, np.ndarray],
+                      plant_shifted: tuple[np.ndarray, np.ndarray, np.ndarray],
+                      law_tfs: tuple[list[tuple], np.ndarray], valid: np.ndarray
+                      ) -> list[tuple[np.ndarray, ...] | None]:
+    """The coefficients ``LoopModel.loop`` gives its ``Loop`` (num, den, and the pair in
+    x = z − 1, read-only, leading zeros dropped) of each valid row, None for a row whose
+    loop ``Loop`` would reject (or whose products np.convolve sums in another order).
+
+    ``plant`` and ``plant_shifted``: (num rows, their leading zeros, den rows); the
+    laws as ``_law_tfs`` gives them. The products of rows of one size are taken together
+    (``convolve_many``), the controller's factor first as ``LoopModel.loop`` takes it.
+    """
+    entries, position = law_tfs
+    sizes = np.array([[law[0].size, law[1].size, x_law[0].size, x_law[1].size]
+                      for law, x_law, *_ in entries], int).reshape(-1, 4)
+    keys = np.column_stack([plant[1], plant_shifted[1], sizes[position]])
+    found: list[tuple[np.ndarray, ...] | None] = [None] * valid.size
+    for key in _unique_rows(keys[valid]):
+        rows = np.flatnonzero(valid & np.all(keys == key, axis=1))
+        at, among = np.unique(position[rows], return_inverse=True)
+        laws = [np.stack([entries[k][pair][part] for k in at])[among]
+                for pair, part in ((0, 0), (0, 1), (1, 0), (1, 1))]
+        factors = [plant[0][rows, key[0]:], plant[2][rows], plant_shifted[0][rows, key[1]:],
+                   plant_shifted[2][rows]]
+        if any(min(law.shape[1], factor.shape[1]) >= _IN_ORDER_TERMS
+               for law, factor in zip(laws, factors, strict=True)):
+            continue
+        num, den, x_num, x_den = (convolve_many(law, factor)
+                                  for law, factor in zip(laws, factors, strict=True))
+        leads = [_leading_zeros(array) for array in (num, den, x_num, x_den)]
+        ok = (leads[1] < den.shape[1]) & (num.shape[1] - leads[0] <= den.shape[1] - leads[1])
+        for array in (num, den, x_num, x_den):
+            ok &= np.all(np.isfinite(array), axis=1)
+            array.flags.writeable = False
+        columns = [_trimmed_rows(array, lead) for array, lead in
+                   zip((num, den, x_num, x_den), leads, strict=True)]
+        for row, flag, *polynomials in zip(rows.tolist(), ok.tolist(), *columns, strict=True):
+            if flag:
+                found[row] = tuple(polynomials)
+    return found
+
+
+def _trimmed_rows(array: np.ndarray, lead: np.ndarray) -> list[np.ndarray]:
+    """Each row of ``array`` without its ``lead`` leading zeros ([0.0] if all are): views."""
+    starts = np.minimum(lead, array.shape[1] - 1)
+    if not starts.any():
+        return list(array)
+    return [row[start:] for row, start in zip(array, starts.tolist(), strict=True)]
+
+
+def convolve_many(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``np.convolve(a[k], v[k])`` of each row pair (rows, n) and (rows, m), value for
+    value while the shorter factor has fewer than ``_IN_ORDER_TERMS`` terms: the longer
+    factor (a on a tie) runs in ascending order, each sum from 0.0, as its dot does."""
+    if v.shape[1] > a.shape[1]:
+        a, v = v, a
+    n, m = a.shape[1], v.shape[1]
+    out = np.empty((a.shape[0], n + m - 1))
+    for k in range(n + m - 1):
+        total = np.zeros(a.shape[0])
+        for j in range(max(0, k - m + 1), min(k, n - 1) + 1):
+            total = total + a[:, j] * v[:, k - j]
+        out[:, k] = total
     return out
 
 
@@ -223,18 +312,30 @@ def _verdicts(poles: np.ndarray, h: np.ndarray, model: str) -> list[ClosedLoopSt
             for k in range(poles.shape[0])]
 
 
-def _law_tfs(laws: Sequence[tuple[np.ndarray, ...]]) -> list[tuple]:
-    """Each law's C(z) plain and shifted, with its leading coefficients (``_well_posed``),
-    computed once per distinct law (matrices alike to the bit), all of one order."""
-    known: dict[tuple, int] = {}
+def _distinct_laws(laws: Sequence[tuple[np.ndarray, ...]]
+                   ) -> tuple[list[tuple[np.ndarray, ...]], np.ndarray]:
+    """The distinct laws (matrices alike to the bit) and the position of each law among
+    them; a law object met again is not compared again (variants share controllers)."""
+    by_id: dict[int, int] = {}
+    by_value: dict[tuple, int] = {}
     distinct: list[tuple[np.ndarray, ...]] = []
-    position = []
-    for law in laws:
-        key = tuple((m.shape, m.tobytes()) for m in law)
-        if key not in known:
-            known[key] = len(distinct)
-            distinct.append(law)
-        position.append(known[key])
+    position = np.empty(len(laws), int)
+    for k, law in enumerate(laws):
+        found = by_id.get(id(law))
+        if found is None:
+            found = by_value.setdefault(tuple((m.shape, m.tobytes()) for m in law),
+                                        len(distinct))
+            if found == len(distinct):
+                distinct.append(law)
+            by_id[id(law)] = found
+        position[k] = found
+    return distinct, position
+
+
+def _law_tfs(distinct: Sequence[tuple[np.ndarray, ...]], position: np.ndarray
+             ) -> tuple[list[tuple], np.ndarray]:
+    """C(z) plain and shifted, with its leading coefficients (``_well_posed``), of each
+    of the ``distinct`` laws (all of one order), and the ``position`` of each row's."""
     entries = []
     for (num, den), shifted in _law_transfer_functions(distinct):
         nonzero = np.flatnonzero(num)
@@ -245,7 +346,7 @@ def _law_tfs(laws: Sequence[tuple[np.ndarray, ...]]) -> list[tuple]:
         first = int(nonzero[0])
         entries.append(((num, den), shifted, num[first] if finite else np.nan, den[0],
                         num.size - first, den.size))
-    return [entries[k] for k in position]
+    return entries, position
 
 
 def _law_transfer_functions(laws: Sequence[tuple[np.ndarray, ...]]) -> list[tuple]:
@@ -295,7 +396,7 @@ def _divide_by_x_plus_1(p: np.ndarray) -> np.ndarray:
 
 
 def _well_posed(plant_lead: np.ndarray, plant_den: np.ndarray, plant_num_size: np.ndarray,
-                law_tfs: Sequence[tuple], steps: int) -> np.ndarray:
+                law_tfs: tuple[list[tuple], np.ndarray], steps: int) -> np.ndarray:
     """False where ``check_well_posed`` could raise (1 + L(∞) within twice its tolerance
     of 0) or where ``LoopModel.loop`` would reject the loop or lead with another term.
 
@@ -303,8 +404,9 @@ def _well_posed(plant_lead: np.ndarray, plant_den: np.ndarray, plant_num_size: n
     nonzero term (the law's leading zeros times the plant's give zeros); a dead time of
     ``steps`` periods raises den's degree by as many (z^N).
     """
+    entries, position = law_tfs
     law_lead, law_den0, law_num_size, law_den_size = (
-        np.array([entry[k] for entry in law_tfs], float) for k in range(2, 6))
+        np.array([entry[k] for entry in entries], float)[position] for k in range(2, 6))
     with np.errstate(all="ignore"):
         lead_num, lead_den = law_lead * plant_lead, law_den0 * plant_den[:, 0]
         num_size = law_num_size + plant_num_size
@@ -392,6 +494,13 @@ def _eigvals(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             except np.linalg.LinAlgError:
                 ok[k] = False
         return values, ok
+
+
+def _unique_rows(keys: np.ndarray) -> np.ndarray:
+    """``np.unique(keys, axis=0)``, without its sort when every row is alike (a sweep's)."""
+    if keys.shape[0] and np.all(keys == keys[:1]):
+        return keys[:1]
+    return np.unique(keys, axis=0)
 
 
 def _leading_zeros(p: np.ndarray) -> np.ndarray:
