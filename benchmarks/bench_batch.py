@@ -192,7 +192,7 @@ def ctrlrun_batch(experiments: list[Experiment]) -> tuple[np.ndarray, np.ndarray
                                                           np.ndarray, np.ndarray]:
     """ctrlrun's fast path: y, overshoot, PM and GM of each variant from its outcome."""
     outcomes = batched_outcomes(experiments)
-    assert outcomes is not None, "the Monte Carlo must take the fast path"
+    assert all(o is not None for o in outcomes), "the Monte Carlo must take the fast path"
     metrics = [o.metrics for o in outcomes]
     return (np.array([o.y for o in outcomes]),
             *(np.array([row[name] for row in metrics])

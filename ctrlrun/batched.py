@@ -13,7 +13,7 @@ gets exactly the metrics and checks ``pipeline.run`` reports for it, with only t
 analysis those need: the sampled loop's stability and margins, not the continuous loop,
 the Routh array, the figures' data or the report. A variant a batched stage does not
 cover takes that stage's per-variant function; an experiment the fast path does not
-take at all makes ``batched_outcomes`` return None.
+take at all gets None from ``batched_outcomes``: the caller runs it itself.
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ from ctrlrun.pipeline import (
 from ctrlrun.plants.discretize import DiscretePlant
 from ctrlrun.result import VariantOutcome
 from ctrlrun.sim.batch_rollout import BatchOutputs, rollout_outputs, same_structure
+from ctrlrun.sim.engine import rollout_structure
 from ctrlrun.spec import Experiment
 from ctrlrun.spec.experiment import MPC_METRICS, STABILITY_CHECKS
 
@@ -52,15 +53,16 @@ _PER_VARIANT_CHECKS = frozenset((*STABILITY_CHECKS, *MPC_METRICS)) - {"closed_lo
 
 
 def batched_outcomes(experiments: Sequence[Experiment], *,
-                     indices: Sequence[int] | None = None) -> list[VariantOutcome] | None:
-    """Each experiment's outcome from one batched rollout, or None if they do not batch.
+                     indices: Sequence[int] | None = None) -> list[VariantOutcome | None]:
+    """Each experiment's outcome from the fast path, or None for one it does not take.
 
     Parameters
     ----------
     experiments : sequence of Experiment
-        Validated variants; they batch when each is a linear SISO plant under a
-        traceable output-feedback law without tuning and all share one loop structure
-        (controller settings but the gains, plant nonzero pattern, sample times, grid).
+        Validated variants. One is taken when it is a linear SISO plant under a
+        traceable output-feedback law without tuning and asks for no check only
+        ``pipeline.run`` computes; those of one loop structure (controller settings but
+        the gains, plant nonzero pattern, sample times, grid) are batched together.
     indices : sequence of int or None, default=None
         ``VariantOutcome.index`` of each (their positions when None).
 
@@ -69,35 +71,62 @@ def batched_outcomes(experiments: Sequence[Experiment], *,
     list of VariantOutcome or None
         In the order given: metrics and checks equal to ``pipeline.run`` of the same
         experiment (a diverged variant: exit 3 with run's message), ``t`` and ``y`` for
-        the overlay; None when any experiment needs the per-variant path.
+        the overlay; None where the caller runs the variant itself. Whether a variant is
+        taken, and what it gets, depends on that variant alone, never on the others in
+        the call: a sweep's records do not depend on how it was cut into chunks.
     """
-    if not experiments or not all(map(_spec_batchable, experiments)):
-        return None
-    pipelines = []
-    for pipeline in compile_experiments(experiments):
-        if not isinstance(pipeline, Pipeline) or not _pipeline_batchable(pipeline):
-            return None  # the per-variant path reports a compile error as run does
-        pipelines.append(pipeline)
+    labels = list(range(len(experiments)) if indices is None else indices)
+    outcomes: list[VariantOutcome | None] = [None] * len(experiments)
+    taken = [i for i, experiment in enumerate(experiments) if _spec_batchable(experiment)]
+    pipelines = {i: pipeline for i, pipeline in zip(
+        taken, compile_experiments([experiments[i] for i in taken]), strict=True)
+        if isinstance(pipeline, Pipeline) and _pipeline_batchable(pipeline)}
+    for group in _structure_groups(pipelines):
+        for i, outcome in zip(group, _group_outcomes([pipelines[i] for i in group],
+                                                     [labels[i] for i in group]), strict=True):
+            outcomes[i] = outcome
+    return outcomes
+
+
+def _structure_groups(pipelines: dict[int, Pipeline]) -> list[list[int]]:
+    """The keys of ``pipelines`` in groups of one rollout: one loop structure, grid,
+    divergence limit and backend (in the usual sweep, one group of all)."""
+    def settings(pipeline: Pipeline) -> tuple[float, str, int, float]:
+        simulation, t = pipeline.experiment.simulation, pipeline.signals.t
+        return simulation.divergence_limit, simulation.backend, t.size, float(t[-1])
+
+    if not pipelines:
+        return []
+    keys = list(pipelines)
+    first = pipelines[keys[0]]
+    if (all(settings(pipelines[i]) == settings(first) for i in keys)
+            and same_structure([pipelines[i].sampled_plant for i in keys],
+                               [pipelines[i].controller for i in keys])):
+        return [keys]
+    groups: dict[tuple, list[int]] = {}
+    for i in keys:
+        pipeline = pipelines[i]
+        structure = rollout_structure(pipeline.sampled_plant, pipeline.controller)[:2]
+        groups.setdefault((*settings(pipeline), *structure), []).append(i)
+    return list(groups.values())
+
+
+def _group_outcomes(pipelines: Sequence[Pipeline], labels: Sequence[int]
+                    ) -> list[VariantOutcome]:
+    """The outcomes of variants of one loop structure, grid and settings, run together."""
     plants = [p.sampled_plant for p in pipelines]
     controllers = [p.controller for p in pipelines]
-    grid = pipelines[0].signals.t
-    if not (same_structure(plants, controllers)
-            and all(np.array_equal(p.signals.t, grid) for p in pipelines)):
-        return None
-    settings = {(p.experiment.simulation.divergence_limit, p.experiment.simulation.backend)
-                for p in pipelines}
-    if len(settings) > 1:
-        return None
-    limit, evaluator = settings.pop()
+    simulation = pipelines[0].experiment.simulation
     outputs = rollout_outputs(plants, [p.x0 for p in pipelines], controllers,
-                              [p.signals for p in pipelines], divergence_limit=limit,
-                              evaluator=evaluator)
+                              [p.signals for p in pipelines],
+                              divergence_limit=simulation.divergence_limit,
+                              evaluator=simulation.backend)
     diverged = _rerun_flagged(pipelines, outputs)
-    indices = range(len(pipelines)) if indices is None else indices
     stabilities, margin_values = _loop_analyses(pipelines)
     responses = _response_metrics(pipelines, outputs, diverged, stabilities, margin_values)
+    grid = pipelines[0].signals.t
     return [_outcome(*variant, grid, outputs.y[i])
-            for i, variant in enumerate(zip(indices, pipelines, diverged, stabilities,
+            for i, variant in enumerate(zip(labels, pipelines, diverged, stabilities,
                                             margin_values, responses, strict=True))]
 
 

@@ -152,19 +152,20 @@ def run_variant(experiment: Experiment, index: int) -> VariantOutcome:
 
 def run_chunk(experiments: Sequence[Experiment],
               indices: Sequence[int] | None = None) -> list[VariantOutcome]:
-    """Run variants, together on the batched fast path where they share one linear loop
-    structure, else one after another; ``indices`` (default 0, 1, ...) label them.
+    """Run variants, on the batched fast path those it takes (together where they share
+    a linear loop structure), the others one after another; ``indices`` (default 0, 1,
+    ...) label them.
 
     Either way each outcome is what ``run_variant`` records (the fast path equals
-    ``ctrlrun run`` of the variant to 1e-12: ``ctrlrun.batched``).
+    ``ctrlrun run`` of the variant to 1e-12: ``ctrlrun.batched``), and which way a
+    variant goes depends on it alone, not on the chunk it came in.
     """
     labels = list(range(len(experiments)) if indices is None else indices)
     batched = batched_outcomes(experiments, indices=labels)
-    if batched is not None:
-        return [_recorded(replace(outcome, error=f"error: {outcome.error}"))
-                if outcome.exit_code == 3 else _recorded(outcome) for outcome in batched]
-    return [run_variant(experiment, index)
-            for experiment, index in zip(experiments, labels, strict=True)]
+    return [run_variant(experiment, index) if outcome is None else _recorded(
+                replace(outcome, error=f"error: {outcome.error}") if outcome.exit_code == 3
+                else outcome)
+            for experiment, index, outcome in zip(experiments, labels, batched, strict=True)]
 
 
 def _recorded(outcome: VariantOutcome) -> VariantOutcome:

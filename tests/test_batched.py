@@ -154,11 +154,31 @@ def test_batched_margins_match_python_control() -> None:
                     "output_limits": [-5, 5]}},
     {"checks": [{"metric": "routh_stable"}]},
 ], ids=["nonlinear_plant", "mpc", "other_structure", "routh_check"])
-def test_batched_declines_what_it_does_not_batch(other) -> None:
-    """None: the per-variant path runs these (a nonlinear plant, an MPC, a second loop
-    structure in the same batch, a check the fast path does not compute)."""
+def test_batched_takes_each_variant_on_its_own(other) -> None:
+    """None for what the per-variant path runs (a nonlinear plant, an MPC, a check the
+    fast path does not compute), beside a variant it takes, which gets what it gets
+    alone; a second loop structure in the same call is batched apart, each as run."""
     base = variant(1.0, 0.5, 2.0, 15.0, 8.0, 3.0)
     data = base.model_dump(mode="json", exclude_none=True)
     data.update(other)
     changed = make_experiment(**{k: v for k, v in data.items() if k != "version"})
-    assert batched_outcomes([base, changed]) is None
+    together, alone = batched_outcomes([base, changed]), batched_outcomes([base])[0]
+    assert together[0].metrics == alone.metrics and np.array_equal(together[0].y, alone.y)
+    assert_as_run(together[0], base)
+    if "output_limits" in other.get("controller", {}):
+        assert_as_run(together[1], changed)
+    else:
+        assert together[1] is None
+
+
+def test_batched_record_does_not_depend_on_the_company() -> None:
+    """A sweep cut into other chunks (serial against a pool) must record the same bytes:
+    a variant with b = 0 changes the plant's nonzero pattern (another loop structure) and
+    a variant beside it gets exactly what it gets alone (before, the whole call fell back
+    to the per-variant path, whose margins differ in the last digits)."""
+    experiments = [variant(1.0, b, 2.0, 15.0, 8.0, 3.0) for b in (0.0, 0.3, 0.6)]
+    together = batched_outcomes(experiments)
+    for i, outcome in enumerate(together):
+        alone = batched_outcomes([experiments[i]])[0]
+        assert outcome.metrics == alone.metrics and np.array_equal(outcome.y, alone.y)
+        assert_as_run(outcome, experiments[i])

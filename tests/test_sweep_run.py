@@ -217,3 +217,14 @@ def test_sweep_variant_travels_to_a_worker_as_its_data(tmp_path):
     assert arrived.index == 1
     assert arrived.experiment.model_dump() == variant.experiment.model_dump()
     assert arrived.experiment._source.sha256 == variant.sha256
+
+
+def test_sweep_chunks_never_reach_the_numpy_batch_axis():
+    """With backend vm, a group of at least _BATCH_AXIS_FROM variants runs on the NumPy
+    batch axis, equal to each loop's own VM run only to rounding: a sweep's fast-path
+    chunks stay below it, so a variant's record never depends on the chunking (serial,
+    pool and Dask write the same bytes)."""
+    from ctrlrun.sim import batch_rollout
+    from ctrlrun.sweep import BATCHED_CHUNK
+
+    assert BATCHED_CHUNK < batch_rollout._BATCH_AXIS_FROM

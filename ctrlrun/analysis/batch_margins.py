@@ -154,8 +154,14 @@ def unit_circle_forms(num: np.ndarray, den: np.ndarray) -> dict[str, np.ndarray]
     symmetric, antisymmetric = _bilinear_tensors(size)
 
     def form(p: np.ndarray, q: np.ndarray, tensor: np.ndarray) -> np.ndarray:
+        # Summed term by term in a fixed order, not by a matrix product: BLAS may sum a
+        # row otherwise when it comes with other rows, and a variant's margins must not
+        # depend on the variants batched with it (a sweep's chunks differ by executor).
         outer = (p[:, :, None] * q[:, None, :]).reshape(p.shape[0], size * size)
-        return outer @ tensor
+        total = np.zeros((p.shape[0], size))
+        for j in np.flatnonzero(np.any(tensor, axis=1)):
+            total += outer[:, j, None] * tensor[j]
+        return total
 
     return {"nn": form(a, a, symmetric), "dd": form(b, b, symmetric),
             "re": form(a, b, symmetric), "im": form(a, b, antisymmetric)}
