@@ -128,8 +128,10 @@ def python_control_variant(m: float, b: float, k: float) -> tuple[np.ndarray, fl
     return np.array(y), overshoot, pm, gm
 
 
-def numpy_batch(params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(b) Every variant at once: y (variants, samples), overshoot, PM (deg), GM."""
+def numpy_batch(params: np.ndarray, with_margins: bool = True
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """(b) Every variant at once: y (variants, samples), overshoot, PM (deg), GM; (b′)
+    without the margins (None): the rollout and the overshoot alone."""
     m, b, k = params.T
     n = m.size
     block = np.zeros((n, 3, 3))
@@ -156,6 +158,8 @@ def numpy_batch(params: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
         x1, x2 = p11 * x1 + p12 * x2 + g1 * u, p21 * x1 + p22 * x2 + g2 * u
     window = y[:WINDOW]
     overshoot = 100.0 * (window.max(axis=0) - window[-1]) / window[-1]
+    if not with_margins:
+        return y.T, overshoot, None, None
     pm, gm = _grid_margins(p11, p12, p21, p22, g1, g2)
     return y.T, overshoot, pm, gm
 
@@ -234,11 +238,13 @@ def main() -> None:
     run_ours = lambda: ctrlrun_batch(experiments)  # noqa: E731
     run_compiled = lambda: ctrlrun_batch(compiled)  # noqa: E731
     run_batch = lambda: numpy_batch(params)  # noqa: E731
+    run_rollout = lambda: numpy_batch(params, with_margins=False)  # noqa: E731
     run_slow = lambda: [python_control_variant(*row) for row in slow]  # noqa: E731
     rates = {"ctrlrun, NumPy batch axis (vm)": rate(run_ours, args.variants),
              "ctrlrun, compiled C loop (c)": rate(run_compiled, args.variants),
              "(a) python-control per variant": rate(run_slow, args.slow),
-             "(b) hand-vectorised NumPy batch": rate(run_batch, args.variants)}
+             "(b) hand-vectorised NumPy batch": rate(run_batch, args.variants),
+             "(b') the same without margins": rate(run_rollout, args.variants)}
     for name, value in rates.items():
         print(f"  {name:34s} {value:10.0f} variants/s")
     # Paired rounds: one call of each side back to back, as ratios of variants per second.
@@ -246,11 +252,15 @@ def main() -> None:
     for name, ours_now in (("vm", run_ours), ("c", run_compiled)):
         against_a = paired_ratios(ours_now, run_slow, args.rounds, fast_repeats=1)
         against_b = paired_ratios(ours_now, run_batch, args.rounds, fast_repeats=1)
+        against_rollout = paired_ratios(ours_now, run_rollout, args.rounds, fast_repeats=1)
         print(f"  ctrlrun ({name}) / (a), paired rounds: "
               + ", ".join(f"{r * scale_a:.2f}×" for r in against_a))
         print(f"  ctrlrun ({name}) / (b), paired rounds: "
               + ", ".join(f"{r:.2f}×" for r in against_b))
-    print(f"  target: ≥ 5000 variants/s; {platform.machine()}, {platform.python_version()}, "
+        print(f"  ctrlrun ({name}) / (b'), paired rounds: "
+              + ", ".join(f"{r:.2f}×" for r in against_rollout))
+    print("  target: ≥ 5000 variants/s where (b) gives about 7900/s, i.e. ≥ 0.63× (b); "
+          f"{platform.machine()}, {platform.python_version()}, "
           f"ctrlrun {ctrlrun.__version__}, numpy {np.__version__}, scipy {scipy.__version__}, "
           f"control {control.__version__}; {date.today()}")
     # Variants the fast path cannot take (a nonlinear plant): the process pool's scaling.

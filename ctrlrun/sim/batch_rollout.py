@@ -269,12 +269,21 @@ def _lane_outputs(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
     template, key, _ = rollout_structure(plants[0], controllers[0])
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
     n_state = _initial_state(plants[0], x0s[0], controllers[0], signals[0]).size
-    scan, _ = _lane_rows(key, template, layout, n_state)
+    jumps = any(_jumps(plant) for plant in plants)
+    scan, _ = _lane_rows(key, template, layout, n_state, jumps)
     if scan is None:
         return None
     states, arrays = _lane_arguments(plants, x0s, controllers, signals)
-    (y, before, u), flagged = scan(states, arrays, values, limit, n_periods)
+    recorded, flagged = scan(states, arrays, values, limit, n_periods)
+    y, before, u = recorded if jumps else (recorded[0],) * 2 + (recorded[1],)
     return BatchOutputs(y, before, u, flagged)
+
+
+def _jumps(plant: SampledPlant) -> bool:
+    """True when y after the sample may differ from y before it (``output_after``): a
+    feedthrough D acting within the period. Otherwise both are one expression of the
+    traced period, equal bit for bit, and one row serves both."""
+    return getattr(plant, "D", None) is not None and getattr(plant, "Gamma1", None) is None
 
 
 def _outside(steps: np.ndarray, periods: np.ndarray, n_inputs: int, limit: float
@@ -352,13 +361,14 @@ def _lane_scan(plant_key: Any, template: Controller, layout: _Layout, n_state: i
 
 
 @functools.lru_cache(maxsize=32)
-def _lane_rows(plant_key: Any, template: Controller, layout: _Layout, n_state: int
-               ) -> tuple[LaneRows | None, str | None]:
-    """The lane-batched C rollout storing only y, y before the sample and u of the first
-    output and input (``_period``'s order: per step y⁺, y⁻ and x, then u and internals)."""
+def _lane_rows(plant_key: Any, template: Controller, layout: _Layout, n_state: int,
+               before: bool) -> tuple[LaneRows | None, str | None]:
+    """The lane-batched C rollout storing only y, y before the sample (if ``before``) and
+    u of the first output and input (``_period``'s order: per step y⁺, y⁻ and x, then u
+    and internals)."""
     S, per_step = layout.substeps, layout.step_outputs
     rows = [[(1, j * per_step, j) for j in range(S)],
-            [(1, j * per_step + layout.n_outputs, j) for j in range(S)],
+            *([[(1, j * per_step + layout.n_outputs, j) for j in range(S)]] if before else []),
             [(2, 0, j) for j in range(S)]]  # u is held over the period
     return compile_lane_rows(_period_function(plant_key, template, layout, n_state),
                              _input_sources(layout), S, layout.n_inputs, rows)

@@ -368,3 +368,25 @@ def test_each_loop_in_c_reads_the_reference_derivatives_once(tmp_path, monkeypat
     loops = ([plant] * 3, [x0] * 3, [controller] * 3, [signals] * 3)
     _assert_as_alone(simulate_batch(*loops, evaluator="c"), loops, "c", 1e9)
     assert len(list(tmp_path.glob("c/*.so"))) == 1
+
+
+@needs_cc
+@pytest.mark.parametrize("feedthrough", [0.0, 0.5])
+def test_rollout_outputs_feedthrough_keeps_y_before_the_sample(feedthrough, tmp_path,
+                                                              monkeypatch) -> None:
+    """With D ≠ 0 y jumps at the sample (y⁺ ≠ y⁻) and both rows are stored; without, one
+    row serves both (the same expression of the period). Either way the rows are
+    simulate_batch's bit for bit."""
+    monkeypatch.setenv(native.CACHE_ENV, str(tmp_path))
+    pipelines = [compile_experiment(_mc(i)) for i in range(9)]
+    plants = [dataclasses.replace(discretize(from_transfer_function(
+        [feedthrough, 1.0 + 0.1 * i, 2.0], [1.0, 0.5, 2.0]), pipelines[0].sampled_plant.h))
+        for i in range(9)]
+    loops = (plants, [np.zeros(2)] * 9, [p.controller for p in pipelines],
+             [p.signals for p in pipelines])
+    outputs = rollout_outputs(*loops, evaluator="c")
+    batched = simulate_batch(*loops, evaluator="c")
+    _assert_rows_as_batch(outputs, batched)
+    assert np.shares_memory(outputs.y_before_sample, outputs.y) == (feedthrough == 0.0)
+    if feedthrough:
+        assert not np.array_equal(outputs.y_before_sample, outputs.y)
