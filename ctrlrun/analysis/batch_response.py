@@ -46,13 +46,14 @@ from ctrlrun.analysis.stepinfo import (
     _largest_magnitude,
     _never_reached_note,
     _settled_before_tail,
+    _trapezoid_weights,
 )
 from ctrlrun.spec import signals as signal_spec
 
 __all__ = ["batched_output_metrics"]
 
 # Samples per pass of the integrals (a few variants' rows): the scratch stays in the cache.
-_CHUNK_SAMPLES = 20_000
+_CHUNK_SAMPLES = 80_000
 # Samples per block of the extremes scan of the step window.
 _BLOCK = 64
 
@@ -307,20 +308,21 @@ def _value_at(t: np.ndarray, rows: np.ndarray, t0: float) -> np.ndarray:
 def _integrals_and_effort(t: np.ndarray, r: np.ndarray, y: np.ndarray, u: np.ndarray,
                           start: float) -> tuple[list, list]:
     """Each row's IAE, ISE, ITAE from ``start`` and its max |u| and control energy,
-    ``_finite`` each, a few rows at a time."""
+    ``_finite`` each, a few rows at a time (the scratch stays in the cache)."""
     j = int(np.flatnonzero(t >= start)[0]) if start > t[0] else 0
-    steps, elapsed, all_steps = np.diff(t[j:]), t[j:] - start, np.diff(t)
+    weights, all_weights = _trapezoid_weights(t[j:]), _trapezoid_weights(t)
+    elapsed_weights = weights * (t[j:] - start)
     n, rows = y.shape[0], max(1, _CHUNK_SAMPLES // t.size)
     iae_ise_itae, effort = np.empty((3, n)), np.empty((2, n))
-    error, error_work = np.empty((rows, t.size - j)), np.empty((2, 3, rows, t.size - j))
-    effort_work = np.empty((2, rows, t.size))
+    error, error_work = np.empty((rows, t.size - j)), np.empty((2, rows, t.size - j))
+    effort_work = np.empty((rows, t.size))
     for c in range(0, n, rows):
         k = min(rows, n - c)
         np.subtract(r[c:c + k, j:], y[c:c + k, j:], out=error[:k])
-        iae_ise_itae[:, c:c + k] = _error_integrals(steps, elapsed, error[:k],
-                                                    error_work[:, :, :k])
-        effort[1, c:c + k] = _control_energy(all_steps, u[c:c + k], effort_work[:, :k])
-    effort[0] = _largest_magnitude(u)  # one pass over all rows: a reduction needs no scratch
+        iae_ise_itae[:, c:c + k] = _error_integrals(weights, elapsed_weights, error[:k],
+                                                    error_work[:, :k])
+        effort[0, c:c + k] = _largest_magnitude(u[c:c + k])
+        effort[1, c:c + k] = _control_energy(all_weights, u[c:c + k], effort_work[:k])
     return _finite_list(iae_ise_itae.T), _finite_list(effort.T)
 
 

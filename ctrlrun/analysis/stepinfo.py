@@ -249,8 +249,9 @@ def error_integrals(
     if t_start > tw[0]:  # else every sample counts: no copy
         keep = tw >= t_start
         tw, e_arr = tw[keep], e_arr[keep]
-    iae, ise, itae = _error_integrals(np.diff(tw), tw - t_start, e_arr)
-    return float(iae), float(ise), float(itae)
+    weights = _trapezoid_weights(tw)
+    iae, ise, itae = _error_integrals(weights, weights * (tw - t_start), e_arr[None])
+    return float(iae[0]), float(ise[0]), float(itae[0])
 
 
 def control_effort(t: ArrayLike, u: ArrayLike) -> tuple[float, float]:
@@ -277,33 +278,28 @@ def control_effort(t: ArrayLike, u: ArrayLike) -> tuple[float, float]:
         finite times.
     """
     t_arr, u_arr = sampled_signal(t, u, "u")
-    peak, energy = _control_effort(np.diff(t_arr), u_arr)
-    return float(peak), float(energy)
+    return (float(_largest_magnitude(u_arr[None])[0]),
+            float(_control_energy(_trapezoid_weights(t_arr), u_arr[None])[0]))
 
 
-def _error_integrals(steps: np.ndarray, elapsed: np.ndarray, e: np.ndarray,
+def _error_integrals(weights: np.ndarray, elapsed_weights: np.ndarray, e: np.ndarray,
                      work: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """IAE, ISE and ITAE of ``e`` (samples on its last axis, one row per signal) on a grid
-    of time ``steps``, ``elapsed`` the time since the start at each sample, s.
+    """IAE, ISE and ITAE of each row of ``e`` (rows, samples): |e|, e² and elapsed·|e|
+    summed with the ``_trapezoid_weights`` of the grid (``elapsed_weights``: those times
+    the time since the start at each sample, s).
 
-    ``work``: scratch of shape (2, 3, *e.shape) to reuse across calls (a batch, chunk by
+    ``work``: scratch of shape (2, *e.shape) to reuse across calls (a batch, chunk by
     chunk: fresh temporaries of that size cost more in page faults than the arithmetic).
+    Each row is summed on its own (numpy's sum along contiguous rows; no BLAS nor einsum,
+    whose per-row results may depend on the other rows): it gets the same bits alone.
     """
-    work = np.empty((2, 3, *np.shape(e))) if work is None else work
-    integrands = work[0]
-    abs_e = np.abs(e, out=integrands[0])
-    np.multiply(abs_e, abs_e, out=integrands[1])
-    np.multiply(elapsed, abs_e, out=integrands[2])
-    iae, ise, itae = _trapezoid(steps, integrands, out=work[1][..., :-1])
+    work = np.empty((2, *np.shape(e))) if work is None else work
+    abs_e, terms = np.abs(e, out=work[0]), work[1]
+    iae = np.sum(np.multiply(abs_e, weights, out=terms), axis=-1)
+    ise = np.sum(np.multiply(terms, abs_e, out=terms), axis=-1)
+    itae = np.sum(np.multiply(abs_e, elapsed_weights, out=terms), axis=-1)
     return iae, ise, itae
-
-
-def _control_effort(steps: np.ndarray, u: np.ndarray, work: np.ndarray | None = None
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Largest |u| and ∫u² dt of ``u`` (samples on its last axis) on a grid of ``steps``;
-    ``work``: scratch of shape (2, *u.shape) to reuse."""
-    return _largest_magnitude(u), _control_energy(steps, u, work)
 
 
 def _largest_magnitude(u: np.ndarray) -> np.ndarray:
@@ -311,11 +307,22 @@ def _largest_magnitude(u: np.ndarray) -> np.ndarray:
     return np.maximum(np.max(u, axis=-1), -np.min(u, axis=-1))
 
 
-def _control_energy(steps: np.ndarray, u: np.ndarray, work: np.ndarray | None = None
+def _control_energy(weights: np.ndarray, u: np.ndarray, work: np.ndarray | None = None
                     ) -> np.ndarray:
-    """∫u² dt over the last axis by the trapezoidal rule; ``work`` as ``_control_effort``."""
-    work = np.empty((2, *np.shape(u))) if work is None else work
-    return _trapezoid(steps, np.multiply(u, u, out=work[0]), out=work[1][..., :-1])
+    """∫u² dt of each row of ``u`` (rows, samples) by the trapezoidal rule, the grid's
+    ``_trapezoid_weights`` given; ``work``: scratch of u's shape to reuse."""
+    terms = np.multiply(u, weights, out=work)
+    return np.sum(np.multiply(terms, u, out=terms), axis=-1)
+
+
+def _trapezoid_weights(t: np.ndarray) -> np.ndarray:
+    """Weights w of the trapezoidal rule on the grid ``t`` (s): ∫f dt = Σ w_k f_k, each
+    sample weighted by half the steps beside it; all 0 below two samples."""
+    half = 0.5 * np.diff(t)
+    weights = np.zeros(t.size)
+    weights[:-1] = half
+    weights[1:] += half
+    return weights
 
 
 def _never_reached_note(high: float) -> str:
@@ -345,16 +352,3 @@ def _interpolated_crossing(t_before: ArrayLike, t_after: ArrayLike, y_before: Ar
                            y_after: ArrayLike, level: ArrayLike) -> ArrayLike:
     """Time y reaches ``level`` on the line through two samples, s (elementwise)."""
     return t_before + (level - y_before) * (t_after - t_before) / (y_after - y_before)
-
-
-def _trapezoid(steps: np.ndarray, f: np.ndarray, out: np.ndarray | None = None
-               ) -> np.ndarray:
-    """Trapezoidal integral of f (samples on its last axis) over the grid of time
-    ``steps`` (np.diff of its times); 0 below two samples. ``out``: scratch for the
-    terms, f's shape less one sample."""
-    # In place, one temporary: steps·(f[k+1] + f[k]) / 2 in that order; the halving as
-    # · 0.5 (the same correctly rounded x/2, a multiply being several times cheaper).
-    total = np.add(f[..., 1:], f[..., :-1], out=out)
-    total *= steps
-    total *= 0.5
-    return np.sum(total, axis=-1)

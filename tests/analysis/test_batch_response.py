@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pydantic import TypeAdapter
 
-from ctrlrun.analysis.batch_response import batched_output_metrics
+from ctrlrun.analysis.batch_response import _integrals_and_effort, batched_output_metrics
 from ctrlrun.analysis.response import output_metrics
 from ctrlrun.compile import compile_experiment
 from ctrlrun.sim.batch_rollout import simulate_batch
@@ -178,3 +178,26 @@ def test_batched_output_metrics_refuses_mismatched_shapes():
         batched_output_metrics(T, np.ones_like(T), y, y, STEP, [], closed_loop_stable=[True] * 3)
     assert batched_output_metrics(T, np.ones_like(T), y[:0], y[:0], STEP, LOAD,
                                   closed_loop_stable=[]) == []
+
+
+def test_integrals_and_effort_of_a_row_do_not_depend_on_the_other_rows():
+    # A sweep's chunks differ by executor, so a row must get the same bits alone as among
+    # 1000 (a BLAS gemv or a buffered einsum does not: their per-row sums change with the
+    # number of rows, or past 8192 samples). 8193 samples, odd: rows at every alignment.
+    # Reference for the values: np.trapezoid of each integrand, to rounding.
+    rng = np.random.default_rng(1)
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, 8193))
+    r, y, u = np.ones(t.size), *rng.standard_normal((2, 1000, t.size))
+    rows = np.broadcast_to(r, y.shape)
+    start = float(t[100])
+    together = _integrals_and_effort(t, rows, y, u, start)
+    for i in (0, 1, 2, 3, 499, 998, 999):
+        alone = _integrals_and_effort(t, rows[i][None], y[i][None], u[i][None], start)
+        assert (together[0][i], together[1][i]) == (alone[0][0], alone[1][0]), i
+    tw, e = t[100:], r[100:] - y[:, 100:]
+    np.testing.assert_allclose(
+        together[0], np.stack([np.trapezoid(np.abs(e), tw), np.trapezoid(e**2, tw),
+                               np.trapezoid((tw - start) * np.abs(e), tw)], axis=1), rtol=1e-12)
+    np.testing.assert_allclose(
+        together[1], np.stack([np.abs(u).max(axis=1), np.trapezoid(u**2, t)], axis=1),
+        rtol=1e-12)
