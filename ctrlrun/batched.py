@@ -190,11 +190,10 @@ def _outcome(index: int, pipeline: Pipeline, diverged: SimulationDivergedError |
     if isinstance(margin_values, RunError) or response is None:
         return VariantOutcome(index, 3, error=str(margin_values))
     values, reasons = margin_values
-    check_values = dict(response.values)
-    check_values.update(values)
+    check_values = {**response.values, **values}
     checks = evaluate_checks(pipeline.experiment.checks, check_values,
                              {"closed_loop_stable": stability.stable}, reasons)
-    return VariantOutcome(index, 0 if all(c.passed for c in checks) else 1,
+    return VariantOutcome(index, 0 if all([c.passed for c in checks]) else 1,
                           metrics=check_values, checks=checks, t=t, y=y)
 
 

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 
 from ctrlrun.result import CheckResult
 from ctrlrun.spec.experiment import STABILITY_CHECKS, Check
 
 __all__ = ["evaluate_checks"]
+
+_UNDEFINED_NOTE = "undefined for this response"
 
 
 def evaluate_checks(
@@ -27,21 +30,24 @@ def evaluate_checks(
     reasons = reasons or {}
     results = []
     for check in checks:
-        if check.metric in reasons:
-            results.append(CheckResult(check.metric, False, None, check.min, check.max,
-                                       reasons[check.metric]))
-            continue
-        if check.metric in STABILITY_CHECKS:
-            verdict = flags.get(check.metric)
-            results.append(CheckResult(check.metric, bool(verdict), verdict))
-            continue
-        value = metrics.get(check.metric)
-        if value is None:
-            results.append(CheckResult(check.metric, False, None, check.min, check.max,
-                                       "undefined for this response"))
-            continue
-        passed = (check.min is None or value >= check.min) and (
-            check.max is None or value <= check.max
-        )
-        results.append(CheckResult(check.metric, passed, value, check.min, check.max))
+        metric, low, high = check.metric, check.min, check.max
+        if metric in reasons:
+            results.append(_fixed(metric, None, low, high, reasons[metric]))
+        elif metric in STABILITY_CHECKS:
+            verdict = flags.get(metric)
+            results.append(_fixed(metric, verdict, None, None, ""))
+        elif (value := metrics.get(metric)) is None:
+            results.append(_fixed(metric, None, low, high, _UNDEFINED_NOTE))
+        else:
+            passed = (low is None or value >= low) and (high is None or value <= high)
+            results.append(CheckResult(metric, passed, value, low, high))
     return tuple(results)
+
+
+@functools.lru_cache(maxsize=1024, typed=True)
+def _fixed(metric: str, value: bool | None, low: float | None, high: float | None,
+           note: str) -> CheckResult:
+    """The record of a check that involves no measured number (a stability verdict, an
+    undefined metric), built once and shared: the records are frozen, and a sweep of
+    many variants would otherwise build the same one each time."""
+    return CheckResult(metric, bool(value), value, low, high, note)

@@ -2,6 +2,8 @@
 
 import math
 
+import numpy as np
+
 from ctrlrun.checks import evaluate_checks
 from ctrlrun.spec.experiment import Check
 
@@ -36,3 +38,22 @@ def test_evaluate_checks_a_reason_fails_even_a_stability_check():
                                 {"routh_stable": "no feedback loop (open-loop experiment)"})
     assert not result.passed and result.value is None
     assert result.note == "no feedback loop (open-loop experiment)"
+
+
+def test_evaluate_checks_shared_records_keep_their_own_values_and_types():
+    # The records of checks without a measured number are built once and shared; each
+    # must still carry exactly what a fresh CheckResult of its inputs would (reference:
+    # CheckResult built by hand), its verdict's own type included (np.bool_ is not bool).
+    from ctrlrun.result import CheckResult
+
+    checks = [_check("closed_loop_stable"), _check("phase_margin_deg", min=45.0),
+              _check("phase_margin_deg", min=30.0, max=90.0)]
+    for verdict in (True, np.True_, False, None):
+        stable, low, both = evaluate_checks(checks, {"phase_margin_deg": None},
+                                            {"closed_loop_stable": verdict})
+        assert stable == CheckResult("closed_loop_stable", bool(verdict), verdict)
+        assert type(stable.value) is type(verdict)
+        assert low == CheckResult("phase_margin_deg", False, None, 45.0, None,
+                                  "undefined for this response")
+        assert both == CheckResult("phase_margin_deg", False, None, 30.0, 90.0,
+                                   "undefined for this response")
