@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import gc
 import math
 import os
 import platform
@@ -213,6 +214,9 @@ def main() -> None:
     args = parser.parse_args()
     experiments, params = variants(args.variants)
     compiled, _ = variants(args.variants, "c")
+    # As run_sweep does once its variants are planned: the thousands of validated
+    # experiments, alive throughout, left out of the cyclic collector's full passes.
+    gc.freeze()
     slow = params[: args.slow]
 
     ours = ctrlrun_batch(experiments)

@@ -10,13 +10,15 @@ the sweep folder (variants.csv, sweep.json, the variant report folders asked for
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import hashlib
 import itertools
 import json
 import math
 import os
 import shutil
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -186,41 +188,55 @@ def run_sweep(experiment: Experiment, target: Path, *, executor: Executor = SERI
     """
     check_output_folder(target)
     variants = plan_variants(experiment)
-    work = work_folder(target)
-    found = _open_work(work, resume)
-    outcomes: list[VariantOutcome | None] = [None] * len(variants)
-    todo = []
-    for variant in variants:
-        if variant.experiment is None:
-            outcomes[variant.index] = VariantOutcome(variant.index, 2, error=variant.error)
-        elif variant.sha256 in found:
-            outcomes[variant.index] = replace(found[variant.sha256], index=variant.index)
-        else:
-            todo.append(variant)
-    total = len(variants)
-    done = total - len(todo)
-    if progress is not None:
-        progress(done, total, f"{done}/{total} variants")
-    most = BATCHED_CHUNK if todo and batches(todo[0].experiment) else MAX_CHUNK
-    size = max(1, min(most, math.ceil(len(todo) / (4 * executor.parallelism))))
-    chunks = [todo[start:start + size] for start in range(0, len(todo), size)]
-
-    def finished(number: int, results: list[VariantOutcome]) -> None:
-        nonlocal done
-        _write_chunk(work, chunks[number], results)
-        for outcome in results:
-            outcomes[outcome.index] = outcome
-        done += len(results)
+    with _long_lived():
+        work = work_folder(target)
+        found = _open_work(work, resume)
+        outcomes: list[VariantOutcome | None] = [None] * len(variants)
+        todo = []
+        for variant in variants:
+            if variant.experiment is None:
+                outcomes[variant.index] = VariantOutcome(variant.index, 2, error=variant.error)
+            elif variant.sha256 in found:
+                outcomes[variant.index] = replace(found[variant.sha256], index=variant.index)
+            else:
+                todo.append(variant)
+        total = len(variants)
+        done = total - len(todo)
         if progress is not None:
             progress(done, total, f"{done}/{total} variants")
+        most = BATCHED_CHUNK if todo and batches(todo[0].experiment) else MAX_CHUNK
+        size = max(1, min(most, math.ceil(len(todo) / (4 * executor.parallelism))))
+        chunks = [todo[start:start + size] for start in range(0, len(todo), size)]
 
-    tasks = [tuple(_Shipped(v.index, v.experiment) for v in chunk) for chunk in chunks]
-    run_tasks(_chunk_task, tasks, executor, finished, chunk_size=1)
-    sweep = _sweep_result(experiment, variants, [o for o in outcomes if o is not None],
-                          executor.label)
-    write_folder_atomic(target, lambda folder: build_sweep_folder(sweep, variants, folder,
-                                                                  experiment.report.variants))
-    return sweep
+        def finished(number: int, results: list[VariantOutcome]) -> None:
+            nonlocal done
+            _write_chunk(work, chunks[number], results)
+            for outcome in results:
+                outcomes[outcome.index] = outcome
+            done += len(results)
+            if progress is not None:
+                progress(done, total, f"{done}/{total} variants")
+
+        tasks = [tuple(_Shipped(v.index, v.experiment) for v in chunk) for chunk in chunks]
+        run_tasks(_chunk_task, tasks, executor, finished, chunk_size=1)
+        sweep = _sweep_result(experiment, variants, [o for o in outcomes if o is not None],
+                              executor.label)
+        write_folder_atomic(target, lambda folder: build_sweep_folder(sweep, variants, folder,
+                                                                      experiment.report.variants))
+        return sweep
+
+
+@contextlib.contextmanager
+def _long_lived() -> Iterator[None]:
+    """The objects alive now — the planned variants, thousands of validated experiments
+    that live as long as the sweep — kept out of the cyclic collector's full passes,
+    which would walk them again every few batches (about 100 ms a pass for 1000
+    variants), and handed back to it afterwards."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def build_sweep_folder(sweep: SweepResult, variants: Sequence[Variant], folder: Path,

@@ -228,3 +228,15 @@ def test_sweep_chunks_never_reach_the_numpy_batch_axis():
     from ctrlrun.sweep import BATCHED_CHUNK
 
     assert BATCHED_CHUNK < batch_rollout._BATCH_AXIS_FROM
+
+
+def test_sweep_hands_its_variants_back_to_the_collector(tmp_path):
+    """The planned variants are kept out of the cyclic collector's full passes during the
+    sweep only: afterwards nothing stays frozen, even when a variant fails."""
+    import gc
+
+    from ctrlrun.sweep import run_sweep
+
+    sweep = run_sweep(load(_write(tmp_path, P_SWEEP)), tmp_path / "out")
+    assert [o.exit_code for o in sweep.outcomes] == [1, 0, 2]  # kp 1 fails its check, 5 passes, 1e200 invalid
+    assert gc.get_freeze_count() == 0
