@@ -238,5 +238,6 @@ def test_sweep_hands_its_variants_back_to_the_collector(tmp_path):
     from ctrlrun.sweep import run_sweep
 
     sweep = run_sweep(load(_write(tmp_path, P_SWEEP)), tmp_path / "out")
-    assert [o.exit_code for o in sweep.outcomes] == [1, 0, 2]  # kp 1 fails its check, 5 passes, 1e200 invalid
+    # kp 1 fails its check, 5 passes, 1e200 is invalid
+    assert [o.exit_code for o in sweep.outcomes] == [1, 0, 2]
     assert gc.get_freeze_count() == 0
