@@ -30,6 +30,7 @@ import numpy as np
 
 from ctrlrun.controllers import Controller
 from ctrlrun.errors import SimulationDivergedError
+from ctrlrun.plants.discretize import DiscretePlant
 from ctrlrun.sim.engine import (
     Evaluator,
     SampledPlant,
@@ -202,7 +203,7 @@ def simulate_batch(
         return _each(plants, x0s, controllers, given, divergence_limit, evaluator)
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
     inputs = np.stack([_period_inputs(s, layout, n_periods) for s in signals], axis=-1)
-    state = np.stack(_initial_states(plants, x0s, controllers, signals), axis=-1)
+    state = np.ascontiguousarray(_initial_states(plants, x0s, controllers, signals).T)
     plant = _stacked_plant(plants)
     controller = dataclasses.replace(controllers[0], **{
         name: np.array([float(getattr(c, name)) for c in controllers])
@@ -346,10 +347,15 @@ def _lane_arguments(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
                     controllers: Sequence[Controller], signals: Sequence[SampledSignals]
                     ) -> tuple[np.ndarray, list[list[np.ndarray]]]:
     """The lanes' initial states (variants, state) and each loop's signal arrays."""
-    states = np.array(_initial_states(plants, x0s, controllers, signals))
-    arrays = [[_c_ordered(s.r), _c_ordered(s.noise), _c_ordered(s.d_in), _c_ordered(s.d_out)]
-              for s in signals]
-    return states, arrays
+    known: dict[int, list[np.ndarray]] = {}  # a sweep's variants share most signals
+    arrays = []
+    for s in signals:
+        found = known.get(id(s))
+        if found is None:
+            found = known[id(s)] = [_c_ordered(s.r), _c_ordered(s.noise), _c_ordered(s.d_in),
+                                    _c_ordered(s.d_out)]
+        arrays.append(found)
+    return _initial_states(plants, x0s, controllers, signals), arrays
 
 
 @functools.lru_cache(maxsize=32)
@@ -391,10 +397,48 @@ def _c_ordered(array: np.ndarray) -> np.ndarray:
 
 def _initial_states(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
                     controllers: Sequence[Controller], signals: Sequence[SampledSignals]
-                    ) -> list[np.ndarray]:
-    """Each loop's [ξ; z] at k = 0."""
-    return [_initial_state(p, x0, c, s)
-            for p, x0, c, s in zip(plants, x0s, controllers, signals, strict=True)]
+                    ) -> np.ndarray:
+    """(variants, state): each loop's [ξ; z] at k = 0, ``engine._initial_state`` once per
+    distinct input (a sweep's variants mostly share one) and copied to the others.
+
+    Exact: the key holds all that function reads — the controller and signals objects,
+    ``x0``'s bytes and, of a ``DiscretePlant``, the fields its ``initial_state`` and
+    ``output`` read (another plant type is keyed by the object) — so each row is the one
+    it would give that loop alone, bit for bit.
+    """
+    indices: dict[tuple, list[int]] = {}
+    firsts: dict[tuple, int] = {}
+    for i, (plant, x0, controller, s) in enumerate(zip(plants, x0s, controllers, signals,
+                                                      strict=True)):
+        x0 = np.asarray(x0)
+        key = (id(controller), id(s), _output_key(plant), x0.dtype, x0.shape,
+               x0.tobytes())
+        members = indices.get(key)
+        if members is None:
+            indices[key], firsts[key] = [i], i
+        else:
+            members.append(i)
+    states: np.ndarray | None = None
+    for key, members in indices.items():
+        i = firsts[key]
+        state = _initial_state(plants[i], x0s[i], controllers[i], signals[i])
+        if states is None:
+            states = np.empty((len(plants), state.size))
+        states[members] = state
+    assert states is not None
+    return states
+
+
+def _output_key(plant: SampledPlant) -> tuple:
+    """What ``initial_state`` and ``output`` of a DiscretePlant read (its C, D and sizes;
+    not Φ and Γ), so that plants of one output share an initial state; another plant
+    type by its object."""
+    if type(plant) is not DiscretePlant:
+        return (id(plant),)
+    D = plant.D
+    return (plant.C.dtype, plant.C.shape, plant.C.tobytes(),
+            None if D is None else (D.dtype, D.shape, D.tobytes()),
+            plant.n_states, plant.n_inputs, plant.delay_steps)
 
 
 def _compiled_each(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],

@@ -390,3 +390,61 @@ def test_rollout_outputs_feedthrough_keeps_y_before_the_sample(feedthrough, tmp_
     assert np.shares_memory(outputs.y_before_sample, outputs.y) == (feedthrough == 0.0)
     if feedthrough:
         assert not np.array_equal(outputs.y_before_sample, outputs.y)
+
+
+def _initial_state_loops():
+    """Loops whose initial states differ in every input ``engine._initial_state`` reads:
+    x0 zero, -0.0 and not, output disturbance and noise at t = 0, r_before, a biproper
+    plant (D), a dead time, and state-feedback families (measuring the state, or an
+    observer's x̂(0)); several share objects, as a sweep's variants do."""
+    t = np.arange(20) * 0.005
+
+    def signals(r_before: float, d_out: float, noise: float) -> SampledSignals:
+        first = np.zeros((1, t.size))
+        return SampledSignals(t=t, r=np.ones((1, t.size)), d_in=np.zeros((1, t.size)),
+                              d_out=first + d_out, noise=first + noise,
+                              r_before=np.array([r_before]))
+
+    quiet, noisy = signals(0.0, 0.0, 0.0), signals(0.3, -0.2, 0.05)
+    lag = discretize(from_transfer_function([1.0], [1.0, 0.9, 1.0], 0.03), 0.005)
+    biproper = discretize(from_transfer_function([1.0, 1.0], [1.0, 2.0, 1.0]), 0.005)
+    loops = []
+    for family in ("pid", "lqr", "lqr-kalman-limits", "state_feedback-integral-luenberger"):
+        for plant in (lag, biproper):
+            for x0 in ([0.0, 0.0], [-0.0, 0.0], [0.4, -1.5], [0.4, -1.5]):
+                for s in (quiet, noisy, signals(0.3, -0.2, 0.05)):
+                    loops.append((plant, np.array(x0), FAMILIES[family], s))
+    return loops
+
+
+def test_initial_states_as_each_loop_alone(monkeypatch) -> None:
+    """Bit for bit ``engine._initial_state`` of each loop alone (the reference), computed
+    once per distinct input: one call for 40 MC variants of one compile_experiments."""
+    from ctrlrun.compile import compile_experiments
+
+    by_structure: dict[tuple, list] = {}  # loops of one state size, as a batch is
+    for loop in _initial_state_loops():
+        by_structure.setdefault((id(loop[0]), id(loop[2])), []).append(loop)
+    mc = _loops(compile_experiments([_mc(i) for i in range(40)]))
+    groups = [*[list(zip(*loops, strict=True)) for loops in by_structure.values()], mc]
+    calls = []
+    counted = batch_rollout._initial_state
+    monkeypatch.setattr(batch_rollout, "_initial_state",
+                        lambda *loop: calls.append(1) or counted(*loop))
+    for plants, x0s, controllers, signals in groups:
+        states = batch_rollout._initial_states(plants, x0s, controllers, signals)
+        for state, *loop in zip(states, plants, x0s, controllers, signals, strict=True):
+            assert state.tobytes() == engine._initial_state(*loop).tobytes()
+    # Per family and plant: 3 x0 bit patterns (of 4) with each of the 2 shared signals,
+    # plus the 4 loops of signals made anew (equal values, not shared) -> 10 calls.
+    assert len(calls) == 4 * 2 * 10 + 1
+
+
+def test_initial_state_of_a_pid_in_closed_form() -> None:
+    """The PID's [I, D, e_d] at rest: e_d = c·r⁻ − (C x0 + d_out(0) + n(0)) (hand-written)."""
+    plant, x0, controller, s = _initial_state_loops()[11]  # pid, lag, x0 [0.4, -1.5], noisy
+    state = batch_rollout._initial_states([plant], [x0], [controller], [s])[0]
+    y0 = plant.C[0] @ x0 - 0.2 + 0.05
+    past_inputs = [0.0] * (plant.n_augmented - 2)  # the dead time's register, at rest
+    np.testing.assert_allclose(state, [*x0, *past_inputs, 0.0, 0.0, controller.c * 0.3 - y0],
+                               rtol=1e-15, atol=1e-15)
