@@ -41,7 +41,7 @@ from ctrlrun.pipeline import (
 )
 from ctrlrun.plants.discretize import DiscretePlant
 from ctrlrun.result import VariantOutcome
-from ctrlrun.sim.batch_rollout import BatchOutputs, rollout_outputs, same_structure
+from ctrlrun.sim.batch_rollout import BatchOutputs, parameter_values, rollout_outputs
 from ctrlrun.sim.engine import rollout_structure
 from ctrlrun.spec import Experiment
 from ctrlrun.spec.experiment import MPC_METRICS, STABILITY_CHECKS
@@ -89,38 +89,35 @@ def batched_outcomes(experiments: Sequence[Experiment], *,
 
 
 def _structure_groups(pipelines: dict[int, Pipeline]) -> list[list[int]]:
-    """The keys of ``pipelines`` in groups of one rollout: one loop structure, grid,
-    divergence limit and backend (in the usual sweep, one group of all)."""
-    def settings(pipeline: Pipeline) -> tuple[float, str, int, float]:
-        simulation, t = pipeline.experiment.simulation, pipeline.signals.t
-        return simulation.divergence_limit, simulation.backend, t.size, float(t[-1])
-
-    if not pipelines:
-        return []
-    keys = list(pipelines)
-    first = pipelines[keys[0]]
-    if (all(settings(pipelines[i]) == settings(first) for i in keys)
-            and same_structure([pipelines[i].sampled_plant for i in keys],
-                               [pipelines[i].controller for i in keys])):
-        return [keys]
+    """The keys of ``pipelines`` in groups of one grid, divergence limit and backend (in
+    the usual sweep, one group of all); ``_group_outcomes`` parts one by loop structure
+    where its loops do not share one."""
+    times: dict[int, tuple[int, float]] = {}  # per grid object (a sweep's variants share one)
     groups: dict[tuple, list[int]] = {}
-    for i in keys:
-        pipeline = pipelines[i]
-        structure = rollout_structure(pipeline.sampled_plant, pipeline.controller)[:2]
-        groups.setdefault((*settings(pipeline), *structure), []).append(i)
+    for i, pipeline in pipelines.items():
+        simulation, t = pipeline.experiment.simulation, pipeline.signals.t
+        grid = times.get(id(t))
+        if grid is None:  # the grids outlive this call: their ids are not reused
+            grid = times[id(t)] = (t.size, float(t[-1]))
+        groups.setdefault((simulation.divergence_limit, simulation.backend, *grid),
+                          []).append(i)
     return list(groups.values())
 
 
 def _group_outcomes(pipelines: Sequence[Pipeline], labels: Sequence[int]
                     ) -> list[VariantOutcome]:
-    """The outcomes of variants of one loop structure, grid and settings, run together."""
+    """The outcomes of variants of one grid and settings, those of one loop structure
+    (controller settings but the gains, plant nonzero pattern) run together."""
     plants = [p.sampled_plant for p in pipelines]
     controllers = [p.controller for p in pipelines]
+    values = parameter_values(plants, controllers)  # None: more than one structure
+    if values is None and len(pipelines) > 1:
+        return _structure_outcomes(pipelines, labels)
     simulation = pipelines[0].experiment.simulation
     outputs = rollout_outputs(plants, [p.x0 for p in pipelines], controllers,
                               [p.signals for p in pipelines],
                               divergence_limit=simulation.divergence_limit,
-                              evaluator=simulation.backend)
+                              evaluator=simulation.backend, values=values)
     diverged = _rerun_flagged(pipelines, outputs)
     stabilities, margin_values = _loop_analyses(pipelines)
     responses = _response_metrics(pipelines, outputs, diverged, stabilities, margin_values)
@@ -128,6 +125,25 @@ def _group_outcomes(pipelines: Sequence[Pipeline], labels: Sequence[int]
     return [_outcome(*variant, grid, outputs.y[i])
             for i, variant in enumerate(zip(labels, pipelines, diverged, stabilities,
                                             margin_values, responses, strict=True))]
+
+
+def _structure_outcomes(pipelines: Sequence[Pipeline], labels: Sequence[int]
+                        ) -> list[VariantOutcome]:
+    """``_group_outcomes`` of each loop structure (``rollout_structure``'s template and
+    key) among ``pipelines``, in their order."""
+    parts: dict[tuple, list[int]] = {}
+    for i, pipeline in enumerate(pipelines):
+        structure = rollout_structure(pipeline.sampled_plant, pipeline.controller)[:2]
+        parts.setdefault(structure, []).append(i)
+    if len(parts) == 1:  # one key yet values that do not stack: each variant alone
+        parts = {(i,): [i] for i in range(len(pipelines))}
+    outcomes: list[VariantOutcome | None] = [None] * len(pipelines)
+    for members in parts.values():
+        for i, outcome in zip(members, _group_outcomes([pipelines[i] for i in members],
+                                                       [labels[i] for i in members]),
+                              strict=True):
+            outcomes[i] = outcome
+    return outcomes  # type: ignore[return-value]  # every index filled
 
 
 def _rerun_flagged(pipelines: Sequence[Pipeline], outputs: BatchOutputs

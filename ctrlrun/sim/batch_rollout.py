@@ -105,18 +105,30 @@ def parameter_values(plants: Sequence[SampledPlant], controllers: Sequence[Contr
     the plants' matrices stacked (their nonzero patterns compared in one pass), so that
     no per-loop template or key is built.
     """
-    first_controller = controllers[0]
-    names = first_controller.parameters
-    compared = [f.name for f in dataclasses.fields(first_controller)
-                if f.compare and f.name not in names]
-    settings = [getattr(first_controller, name) for name in compared]
-    if not all(type(c) is type(first_controller)
-               and [getattr(c, name) for name in compared] == settings for c in controllers):
-        return None
-    gains = np.array([[float(getattr(c, name)) for name in names] for c in controllers],
-                     dtype=float).reshape(len(controllers), len(names))
-    entries = _matrix_nonzeros(plants)
+    gains = _gains(controllers)
+    entries = None if gains is None else _matrix_nonzeros(plants)
     return None if entries is None else np.concatenate([gains, *entries], axis=1)
+
+
+def _gains(controllers: Sequence[Controller]) -> np.ndarray | None:
+    """(variants, gains) of ``parameters``, or None where a controller's type or other
+    compared fields differ from the first's; each distinct object read once (a sweep's
+    variants mostly share one)."""
+    first = controllers[0]
+    names = first.parameters
+    compared = [f.name for f in dataclasses.fields(first) if f.compare and f.name not in names]
+    settings = [getattr(first, name) for name in compared]
+    rows: dict[int, int] = {}  # id -> row of ``distinct``; the objects outlive this call
+    distinct: list[list[float]] = []
+    for c in controllers:
+        if id(c) in rows:
+            continue
+        if type(c) is not type(first) or [getattr(c, name) for name in compared] != settings:
+            return None
+        rows[id(c)] = len(distinct)
+        distinct.append([float(getattr(c, name)) for name in names])
+    table = np.array(distinct, dtype=float).reshape(len(distinct), len(names))
+    return table[[rows[id(c)] for c in controllers]]
 
 
 def _matrix_nonzeros(plants: Sequence[SampledPlant]) -> list[np.ndarray] | None:
@@ -131,12 +143,12 @@ def _matrix_nonzeros(plants: Sequence[SampledPlant]) -> list[np.ndarray] | None:
     arrays = [name for name in others if name not in plain]
     plain_of = operator.itemgetter(*plain) if plain else (lambda fields: ())
     plain_values = plain_of(others)
+    kind = type(first)
     for plant in plants:
         fields = vars(plant)
-        if type(plant) is not type(first) or fields.keys() != keys:
+        if type(plant) is not kind or fields.keys() != keys or plain_of(fields) != plain_values:
             return None
-        if plain_of(fields) != plain_values or not all(
-                _same_value(fields[name], others[name]) for name in arrays):
+        if arrays and not all(_same_value(fields[name], others[name]) for name in arrays):
             return None
     entries = []
     for name in matrices:
@@ -231,6 +243,7 @@ def rollout_outputs(
     *,
     divergence_limit: float = 1e9,
     evaluator: Evaluator = "vm",
+    values: np.ndarray | None = None,
 ) -> BatchOutputs:
     """Each loop's y, y before the sample and u (its first output and input), and which
     loops to run again with ``simulate`` (for its Trajectory or its exact divergence).
@@ -238,10 +251,12 @@ def rollout_outputs(
     The values are ``simulate_batch``'s: with ``evaluator="c"`` the lane-batched C
     writes only these rows (bit for bit; the other rows computed and watched, not
     stored); where the lanes do not build, ``simulate_batch``'s rows are copied out and
-    a loop that diverged there is flagged.
+    a loop that diverged there is flagged. ``values`` are the loops'
+    ``parameter_values`` where the caller has them (they are not stacked again), None
+    to compute them here.
     """
     if evaluator == "c":
-        found = _lane_outputs(plants, x0s, controllers, signals, divergence_limit)
+        found = _lane_outputs(plants, x0s, controllers, signals, divergence_limit, values)
         if found is not None:
             return found
     results = simulate_batch(plants, x0s, controllers, signals,
@@ -259,18 +274,20 @@ def rollout_outputs(
 
 def _lane_outputs(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
                   controllers: Sequence[Controller], signals: Sequence[SampledSignals],
-                  limit: float) -> BatchOutputs | None:
+                  limit: float, values: np.ndarray | None) -> BatchOutputs | None:
     """The rows of every loop through the lane-batched C writing only them, or None
-    where it does not build (or the loops do not share a structure)."""
+    where it does not build (or the loops do not share a structure); ``values`` their
+    ``parameter_values`` (None: computed here)."""
     if getattr(controllers[0], "reads_reference_derivatives", False):
         signals = [s.with_derivatives() for s in signals]
-    values = parameter_values(plants, controllers)
+    if values is None:
+        values = parameter_values(plants, controllers)
     if values is None:
         return None
     template, key, _ = rollout_structure(plants[0], controllers[0])
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
     n_state = _initial_state(plants[0], x0s[0], controllers[0], signals[0]).size
-    jumps = any(_jumps(plant) for plant in plants)
+    jumps = _jumps(plants[0])  # one structure: D and Γ1 set in every plant or in none
     scan, _ = _lane_rows(key, template, layout, n_state, jumps)
     if scan is None:
         return None

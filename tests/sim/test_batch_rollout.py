@@ -264,6 +264,13 @@ def test_parameter_values_as_rollout_structure() -> None:
     assert not same_structure([plants[0], larger], controllers[:2])
     assert not same_structure([larger, plants[0]], controllers[:2])
     assert same_structure(plants, [dataclasses.replace(c, kp=2 * c.kp) for c in controllers])
+    # One controller object shared by several loops (as a sweep's), read once.
+    first = controllers[0]
+    shared = [first, first, dataclasses.replace(first, kp=2 * first.kp), first]
+    values = batch_rollout.parameter_values(plants, shared)
+    for row, plant, controller in zip(values, plants, shared, strict=True):
+        np.testing.assert_array_equal(row, engine.rollout_structure(plant, controller)[2])
+    assert not same_structure(plants, [*shared[:3], other[3]])
 
 
 @needs_cc
