@@ -8,6 +8,10 @@ from ctrlrun.spec.controllers import Linearize
 
 __all__ = ["LinearPlant", "NonlinearModel", "build_nonlinear_model", "build_plant"]
 
+# The library's linear plant specs, as one tuple (a union built per call costs ~1.5 us).
+_LIBRARY = (spec.FirstOrder, spec.SecondOrder, spec.Fopdt, spec.MassSpringDamper, spec.DcMotor,
+            spec.Oven)
+
 
 def build_nonlinear_model(plant: spec.Plant) -> NonlinearModel | None:
     """The NonlinearModel of a nonlinear plant spec; None for a linear one."""
@@ -32,7 +36,6 @@ def build_plant(plant: spec.Plant, at: Linearize | None = None) -> LinearPlant:
         from ctrlrun.plants.nonlinear import design_point, linearize
 
         return linearize(model, *design_point(model, at))
-    if isinstance(plant, spec.FirstOrder | spec.SecondOrder | spec.Fopdt | spec.MassSpringDamper
-                  | spec.DcMotor | spec.Oven):
+    if isinstance(plant, _LIBRARY):
         return library_plant(plant)
     return linear_plant(plant)

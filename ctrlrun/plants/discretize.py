@@ -156,7 +156,7 @@ def discretize(plant: LinearPlant, h: float) -> DiscretePlant:
     gamma = None
     if plant.offset is not None:
         gamma = _zoh(plant.A, plant.offset.reshape(-1, 1), h)[1][:, 0]
-    D = plant.D if plant.D.any() else None
+    D = _feedthrough(plant.D)
     for array in (Phi, Gamma0, Gamma1, gamma):
         if array is not None:  # the result is shared by every run of this plant (memo)
             array.flags.writeable = False
@@ -201,11 +201,18 @@ def discretize_many(plants: Sequence[LinearPlant], h: float | Sequence[float]
         for j, (i, h_j) in enumerate(zip(members, tau.tolist(), strict=True)):
             if finite[j]:
                 plant = plants[i]
-                D = plant.D if plant.D.any() else None
+                D = _feedthrough(plant.D)
                 result[i] = DiscretePlant(Phi[j], Gamma0[j], None,
                                           None if gamma is None else gamma[j], plant.C, D,
                                           whole[i], h_j, plant.n_states, plant.n_inputs)
     return result
+
+
+def _feedthrough(D: np.ndarray) -> np.ndarray | None:
+    """``D``, or None where it is all zero (no feedthrough). ``count_nonzero`` as
+    ``ndarray.any`` decides (NaN counts, -0.0 does not) at a third of its cost on a 1×1:
+    a sweep samples thousands of plants."""
+    return D if np.count_nonzero(D) else None
 
 
 def split_delay(delay: float, h: float) -> tuple[int, float]:
@@ -221,7 +228,7 @@ def _discrete(plant: LinearPlant, h: float) -> DiscretePlant:
         raise ValueError(f"a discrete plant with dt = {plant.dt:g} s cannot be sampled at "
                          f"{h:g} s: it runs at its own sample time only")
     steps = round(plant.delay / plant.dt)
-    D = plant.D if plant.D.any() else None
+    D = _feedthrough(plant.D)
     gamma = None if plant.offset is None else plant.offset.copy()
     return DiscretePlant(plant.A, plant.B, None, gamma, plant.C, D, steps, h, plant.n_states,
                          plant.n_inputs)

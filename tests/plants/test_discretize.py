@@ -5,7 +5,7 @@ import pytest
 from scipy import signal
 
 from ctrlrun.errors import NumericalRangeError
-from ctrlrun.plants.discretize import discretize, discretize_many
+from ctrlrun.plants.discretize import _feedthrough, discretize, discretize_many
 from ctrlrun.plants.linear import LinearPlant, from_transfer_function
 from ctrlrun.sim.ops import NUMPY
 
@@ -105,3 +105,16 @@ def test_discretize_many_takes_one_sample_time_per_plant():
     steps = [0.01, 0.1, 0.5]
     for plant, h, sampled in zip(plants, steps, discretize_many(plants, steps), strict=True):
         _assert_same_sampled(sampled, discretize(plant, h))
+
+
+@pytest.mark.parametrize("D", [[[0.0]], [[-0.0]], [[0.0, 0.0]], [[0.0, 2.5]], [[np.nan]],
+                               [[-np.inf]]])
+def test_feedthrough_kept_where_ndarray_any_keeps_it(D) -> None:
+    """The sampled plant's D is None exactly where ``ndarray.any`` (the reference) finds no
+    nonzero entry: -0.0 is zero, NaN and infinities are not."""
+    D = np.array(D)
+    plant = LinearPlant(A=np.array([[-1.0]]), B=np.array([[1.0]]),
+                        C=np.ones((1, 1)), D=D[:, :1], x0=np.zeros(1))
+    for sampled in (discretize(plant, 0.1), *discretize_many([plant], 0.1)):
+        assert (sampled.D is not None) == bool(D[:, :1].any())
+    assert (_feedthrough(D) is D) == bool(D.any())
