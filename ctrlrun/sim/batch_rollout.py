@@ -30,6 +30,7 @@ import numpy as np
 
 from ctrlrun.controllers import Controller
 from ctrlrun.errors import SimulationDivergedError
+from ctrlrun.plants.discretize import DiscretePlant
 from ctrlrun.sim.engine import (
     Evaluator,
     SampledPlant,
@@ -104,18 +105,30 @@ def parameter_values(plants: Sequence[SampledPlant], controllers: Sequence[Contr
     the plants' matrices stacked (their nonzero patterns compared in one pass), so that
     no per-loop template or key is built.
     """
-    first_controller = controllers[0]
-    names = first_controller.parameters
-    compared = [f.name for f in dataclasses.fields(first_controller)
-                if f.compare and f.name not in names]
-    settings = [getattr(first_controller, name) for name in compared]
-    if not all(type(c) is type(first_controller)
-               and [getattr(c, name) for name in compared] == settings for c in controllers):
-        return None
-    gains = np.array([[float(getattr(c, name)) for name in names] for c in controllers],
-                     dtype=float).reshape(len(controllers), len(names))
-    entries = _matrix_nonzeros(plants)
+    gains = _gains(controllers)
+    entries = None if gains is None else _matrix_nonzeros(plants)
     return None if entries is None else np.concatenate([gains, *entries], axis=1)
+
+
+def _gains(controllers: Sequence[Controller]) -> np.ndarray | None:
+    """(variants, gains) of ``parameters``, or None where a controller's type or other
+    compared fields differ from the first's; each distinct object read once (a sweep's
+    variants mostly share one)."""
+    first = controllers[0]
+    names = first.parameters
+    compared = [f.name for f in dataclasses.fields(first) if f.compare and f.name not in names]
+    settings = [getattr(first, name) for name in compared]
+    rows: dict[int, int] = {}  # id -> row of ``distinct``; the objects outlive this call
+    distinct: list[list[float]] = []
+    for c in controllers:
+        if id(c) in rows:
+            continue
+        if type(c) is not type(first) or [getattr(c, name) for name in compared] != settings:
+            return None
+        rows[id(c)] = len(distinct)
+        distinct.append([float(getattr(c, name)) for name in names])
+    table = np.array(distinct, dtype=float).reshape(len(distinct), len(names))
+    return table[[rows[id(c)] for c in controllers]]
 
 
 def _matrix_nonzeros(plants: Sequence[SampledPlant]) -> list[np.ndarray] | None:
@@ -130,12 +143,12 @@ def _matrix_nonzeros(plants: Sequence[SampledPlant]) -> list[np.ndarray] | None:
     arrays = [name for name in others if name not in plain]
     plain_of = operator.itemgetter(*plain) if plain else (lambda fields: ())
     plain_values = plain_of(others)
+    kind = type(first)
     for plant in plants:
         fields = vars(plant)
-        if type(plant) is not type(first) or fields.keys() != keys:
+        if type(plant) is not kind or fields.keys() != keys or plain_of(fields) != plain_values:
             return None
-        if plain_of(fields) != plain_values or not all(
-                _same_value(fields[name], others[name]) for name in arrays):
+        if arrays and not all(_same_value(fields[name], others[name]) for name in arrays):
             return None
     entries = []
     for name in matrices:
@@ -202,7 +215,7 @@ def simulate_batch(
         return _each(plants, x0s, controllers, given, divergence_limit, evaluator)
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
     inputs = np.stack([_period_inputs(s, layout, n_periods) for s in signals], axis=-1)
-    state = np.stack(_initial_states(plants, x0s, controllers, signals), axis=-1)
+    state = np.ascontiguousarray(_initial_states(plants, x0s, controllers, signals).T)
     plant = _stacked_plant(plants)
     controller = dataclasses.replace(controllers[0], **{
         name: np.array([float(getattr(c, name)) for c in controllers])
@@ -230,6 +243,7 @@ def rollout_outputs(
     *,
     divergence_limit: float = 1e9,
     evaluator: Evaluator = "vm",
+    values: np.ndarray | None = None,
 ) -> BatchOutputs:
     """Each loop's y, y before the sample and u (its first output and input), and which
     loops to run again with ``simulate`` (for its Trajectory or its exact divergence).
@@ -237,10 +251,12 @@ def rollout_outputs(
     The values are ``simulate_batch``'s: with ``evaluator="c"`` the lane-batched C
     writes only these rows (bit for bit; the other rows computed and watched, not
     stored); where the lanes do not build, ``simulate_batch``'s rows are copied out and
-    a loop that diverged there is flagged.
+    a loop that diverged there is flagged. ``values`` are the loops'
+    ``parameter_values`` where the caller has them (they are not stacked again), None
+    to compute them here.
     """
     if evaluator == "c":
-        found = _lane_outputs(plants, x0s, controllers, signals, divergence_limit)
+        found = _lane_outputs(plants, x0s, controllers, signals, divergence_limit, values)
         if found is not None:
             return found
     results = simulate_batch(plants, x0s, controllers, signals,
@@ -258,18 +274,20 @@ def rollout_outputs(
 
 def _lane_outputs(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
                   controllers: Sequence[Controller], signals: Sequence[SampledSignals],
-                  limit: float) -> BatchOutputs | None:
+                  limit: float, values: np.ndarray | None) -> BatchOutputs | None:
     """The rows of every loop through the lane-batched C writing only them, or None
-    where it does not build (or the loops do not share a structure)."""
+    where it does not build (or the loops do not share a structure); ``values`` their
+    ``parameter_values`` (None: computed here)."""
     if getattr(controllers[0], "reads_reference_derivatives", False):
         signals = [s.with_derivatives() for s in signals]
-    values = parameter_values(plants, controllers)
+    if values is None:
+        values = parameter_values(plants, controllers)
     if values is None:
         return None
     template, key, _ = rollout_structure(plants[0], controllers[0])
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
     n_state = _initial_state(plants[0], x0s[0], controllers[0], signals[0]).size
-    jumps = any(_jumps(plant) for plant in plants)
+    jumps = _jumps(plants[0])  # one structure: D and Γ1 set in every plant or in none
     scan, _ = _lane_rows(key, template, layout, n_state, jumps)
     if scan is None:
         return None
@@ -346,10 +364,15 @@ def _lane_arguments(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
                     controllers: Sequence[Controller], signals: Sequence[SampledSignals]
                     ) -> tuple[np.ndarray, list[list[np.ndarray]]]:
     """The lanes' initial states (variants, state) and each loop's signal arrays."""
-    states = np.array(_initial_states(plants, x0s, controllers, signals))
-    arrays = [[_c_ordered(s.r), _c_ordered(s.noise), _c_ordered(s.d_in), _c_ordered(s.d_out)]
-              for s in signals]
-    return states, arrays
+    known: dict[int, list[np.ndarray]] = {}  # a sweep's variants share most signals
+    arrays = []
+    for s in signals:
+        found = known.get(id(s))
+        if found is None:
+            found = known[id(s)] = [_c_ordered(s.r), _c_ordered(s.noise), _c_ordered(s.d_in),
+                                    _c_ordered(s.d_out)]
+        arrays.append(found)
+    return _initial_states(plants, x0s, controllers, signals), arrays
 
 
 @functools.lru_cache(maxsize=32)
@@ -391,10 +414,48 @@ def _c_ordered(array: np.ndarray) -> np.ndarray:
 
 def _initial_states(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
                     controllers: Sequence[Controller], signals: Sequence[SampledSignals]
-                    ) -> list[np.ndarray]:
-    """Each loop's [ξ; z] at k = 0."""
-    return [_initial_state(p, x0, c, s)
-            for p, x0, c, s in zip(plants, x0s, controllers, signals, strict=True)]
+                    ) -> np.ndarray:
+    """(variants, state): each loop's [ξ; z] at k = 0, ``engine._initial_state`` once per
+    distinct input (a sweep's variants mostly share one) and copied to the others.
+
+    Exact: the key holds all that function reads — the controller and signals objects,
+    ``x0``'s bytes and, of a ``DiscretePlant``, the fields its ``initial_state`` and
+    ``output`` read (another plant type is keyed by the object) — so each row is the one
+    it would give that loop alone, bit for bit.
+    """
+    indices: dict[tuple, list[int]] = {}
+    firsts: dict[tuple, int] = {}
+    for i, (plant, x0, controller, s) in enumerate(zip(plants, x0s, controllers, signals,
+                                                      strict=True)):
+        x0 = np.asarray(x0)
+        key = (id(controller), id(s), _output_key(plant), x0.dtype, x0.shape,
+               x0.tobytes())
+        members = indices.get(key)
+        if members is None:
+            indices[key], firsts[key] = [i], i
+        else:
+            members.append(i)
+    states: np.ndarray | None = None
+    for key, members in indices.items():
+        i = firsts[key]
+        state = _initial_state(plants[i], x0s[i], controllers[i], signals[i])
+        if states is None:
+            states = np.empty((len(plants), state.size))
+        states[members] = state
+    assert states is not None
+    return states
+
+
+def _output_key(plant: SampledPlant) -> tuple:
+    """What ``initial_state`` and ``output`` of a DiscretePlant read (its C, D and sizes;
+    not Φ and Γ), so that plants of one output share an initial state; another plant
+    type by its object."""
+    if type(plant) is not DiscretePlant:
+        return (id(plant),)
+    D = plant.D
+    return (plant.C.dtype, plant.C.shape, plant.C.tobytes(),
+            None if D is None else (D.dtype, D.shape, D.tobytes()),
+            plant.n_states, plant.n_inputs, plant.delay_steps)
 
 
 def _compiled_each(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
