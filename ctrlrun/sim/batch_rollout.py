@@ -10,7 +10,7 @@ variants); one Python loop over the periods serves every variant. Both write eac
 variant's columns into one contiguous block, and its Trajectory is made of views of it.
 The loops must share their structure (``engine.rollout_structure``: the same controller
 settings but the gains, the same plant nonzero pattern, sample times and grid; checked
-by :func:`same_structure` on the stacked matrices, without a key per loop); their
+by :func:`parameter_values` on the stacked matrices, without a key per loop); their
 values, initial states and signals may all differ. Below ``_BATCH_AXIS_FROM`` variants
 the batch axis costs more than each loop alone on CasADi's virtual machine, which then
 runs. :func:`rollout_outputs` records only what a sweep's metrics read (y, y before the
@@ -51,7 +51,7 @@ from ctrlrun.sim.native_lanes import LaneRows, LaneScan, compile_lane_rows, comp
 from ctrlrun.sim.ops import NUMPY
 from ctrlrun.sim.signals import SampledSignals
 
-__all__ = ["BATCH", "BatchOutputs", "parameter_values", "rollout_outputs", "same_structure",
+__all__ = ["BATCH", "BatchOutputs", "parameter_values", "rollout_outputs",
            "simulate_batch"]
 
 # The NumPy batch axis pays from about 200 variants: measured on the MSD PID loop
@@ -89,11 +89,6 @@ def _vertcat(*parts: Any) -> np.ndarray:
 
 
 BATCH = dataclasses.replace(NUMPY, name="numpy-batch", mv=_mv, vertcat=_vertcat)
-
-
-def same_structure(plants: Sequence[SampledPlant], controllers: Sequence[Controller]) -> bool:
-    """True when every loop shares the first one's traced structure (one compiled rollout)."""
-    return parameter_values(plants, controllers) is not None
 
 
 def parameter_values(plants: Sequence[SampledPlant], controllers: Sequence[Controller]

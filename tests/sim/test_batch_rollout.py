@@ -17,7 +17,7 @@ from ctrlrun.errors import SimulationDivergedError
 from ctrlrun.plants.discretize import discretize
 from ctrlrun.plants.linear import from_transfer_function
 from ctrlrun.sim import batch_rollout, engine, native, native_lanes
-from ctrlrun.sim.batch_rollout import rollout_outputs, same_structure, simulate_batch
+from ctrlrun.sim.batch_rollout import parameter_values, rollout_outputs, simulate_batch
 from ctrlrun.sim.engine import simulate
 from ctrlrun.sim.signals import SampledSignals
 from ctrlrun.spec import Experiment
@@ -45,8 +45,8 @@ def _batch(pipelines):
 ], ids=["substeps", "fractional_delay"])
 def test_batch_rollout_equals_each_loop_alone(build, batch_axis) -> None:
     pipelines = [compile_experiment(build(i)) for i in range(4)]
-    assert same_structure([p.sampled_plant for p in pipelines],
-                          [p.controller for p in pipelines])
+    assert parameter_values([p.sampled_plant for p in pipelines],
+                            [p.controller for p in pipelines]) is not None
     for batched, pipeline in zip(_batch(pipelines), pipelines, strict=True):
         alone = simulate_pipeline(pipeline)
         for name in ("y", "y_before_sample", "y_measured", "u", "x", "internals"):
@@ -121,7 +121,7 @@ def test_lanes_equal_each_loop_alone(tmp_path, monkeypatch, batch_axis) -> None:
     pipelines = [compile_experiment(_mc(i, 1.0 + 0.5 * (i % 3 == 1))) for i in range(61)]
     loops = _loops(pipelines)
     loops[0][17] = dataclasses.replace(loops[0][17], Phi=1.05 * loops[0][17].Phi)
-    assert same_structure(loops[0], loops[2])
+    assert parameter_values(loops[0], loops[2]) is not None
     monkeypatch.setattr(batch_rollout, "_compiled_each", None)  # the lanes, not each alone
     batched = simulate_batch(*loops, divergence_limit=1e6, evaluator="c")
     assert {r.backend for r in batched if not isinstance(r, Exception)} == {"c"}
@@ -255,22 +255,23 @@ def test_parameter_values_as_rollout_structure() -> None:
     Phi = plants[2].Phi.copy()
     Phi[0, 1] = 0.0
     sparser = [*plants[:2], dataclasses.replace(plants[2], Phi=Phi), plants[3]]
-    assert not same_structure(sparser, controllers)
+    assert parameter_values(sparser, controllers) is None
     other = [*controllers[:3], dataclasses.replace(controllers[3], anti_windup="back_calculation")]
-    assert not same_structure(plants, other)
+    assert parameter_values(plants, other) is None
     delayed_plant = dataclasses.replace(plants[1], delay_steps=1)
-    assert not same_structure([plants[0], delayed_plant], controllers[:2])
+    assert parameter_values([plants[0], delayed_plant], controllers[:2]) is None
     larger = dataclasses.replace(plants[1], Phi=np.eye(3))  # a matrix of another shape
-    assert not same_structure([plants[0], larger], controllers[:2])
-    assert not same_structure([larger, plants[0]], controllers[:2])
-    assert same_structure(plants, [dataclasses.replace(c, kp=2 * c.kp) for c in controllers])
+    assert parameter_values([plants[0], larger], controllers[:2]) is None
+    assert parameter_values([larger, plants[0]], controllers[:2]) is None
+    doubled = [dataclasses.replace(c, kp=2 * c.kp) for c in controllers]
+    assert parameter_values(plants, doubled) is not None
     # One controller object shared by several loops (as a sweep's), read once.
     first = controllers[0]
     shared = [first, first, dataclasses.replace(first, kp=2 * first.kp), first]
     values = batch_rollout.parameter_values(plants, shared)
     for row, plant, controller in zip(values, plants, shared, strict=True):
         np.testing.assert_array_equal(row, engine.rollout_structure(plant, controller)[2])
-    assert not same_structure(plants, [*shared[:3], other[3]])
+    assert parameter_values(plants, [*shared[:3], other[3]]) is None
 
 
 @needs_cc
