@@ -8,13 +8,15 @@ the per-loop functions on a slice, scaled to the same count. Answers are checked
 agree first (1e-12); the ratio is also taken in paired rounds (five batched runs, then one
 per-loop run, back to back), so that both see the same load on a shared machine.
 
-Run: OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_batch_margins.py [count]
+Run from the repository root:
+PYTHONPATH=benchmarks OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_batch_margins.py
+[--variants 1000]
 """
 
 from __future__ import annotations
 
+import argparse
 import math
-import sys
 
 import bench_batch
 from timing import median_time, paired_ratios
@@ -66,8 +68,9 @@ def check(loops: list[Loop]) -> None:
 
 
 def main() -> None:
-    count = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
-    loops = stable_loops(count)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variants", type=int, default=1000, help="loops of the Monte Carlo")
+    loops = stable_loops(parser.parse_args().variants)
     check(loops)
     batch_time = median_time(lambda: batched(loops), 5)
     scale = len(loops) / _SLICE
