@@ -9,7 +9,7 @@ agree first (1e-12); the ratio is also taken in paired rounds (five batched runs
 per-loop run, back to back), so that both see the same load on a shared machine.
 
 Run from the repository root:
-PYTHONPATH=benchmarks OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_batch_margins.py
+OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_batch_margins.py
 [--variants 1000]
 """
 
