@@ -20,9 +20,9 @@ import numpy as np
 
 from ctrlrun.analysis.delay_line import DENSE_ORDER
 from ctrlrun.analysis.frequency import Loop
-from ctrlrun.analysis.loop import ILL_POSED_TOLERANCE, LoopModel, with_formed_loop
+from ctrlrun.analysis.loop import LoopModel, with_formed_loop
 from ctrlrun.analysis.periodic import is_periodic
-from ctrlrun.analysis.sampled_loop import law_transfer_function
+from ctrlrun.analysis.sampled_loop import CANCEL_TOL, law_transfer_function
 from ctrlrun.analysis.stability import (
     STABLE_TOL,
     ClosedLoopStability,
@@ -33,10 +33,8 @@ from ctrlrun.controllers import Controller
 from ctrlrun.plants.discretize import augmented_matrices, split_delay, zoh_many
 from ctrlrun.plants.linear import LinearPlant, companion_arrays, feedthrough_numerator
 
-__all__ = ["batched_sampled_loops", "convolve_many", "poly_many", "roots_many"]
+__all__ = ["batched_sampled_loops"]
 
-# minimal_plant's tolerance; a pair within twice it is left to the per-variant path.
-_CANCEL_TOL = 1e-7
 _TINY = 1e-290
 # np.convolve's BLAS dot sums a product of factors both this long or longer in blocks;
 # a shorter factor's sums it takes in order, as ``convolve_many`` does.
@@ -91,7 +89,8 @@ def _covered_law(plant: LinearPlant, controller: Controller,
                  ) -> tuple[tuple[np.ndarray, ...], int] | None:
     """The controller's (Ac, Bc, Cc, Dc) and the dead time in whole periods if the batch
     covers the variant, else None; ``known`` holds ``_linear_law`` by controller id."""
-    if plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0:
+    if (plant.n_inputs != 1 or plant.n_outputs != 1 or plant.n_states == 0
+            or not (math.isfinite(plant.delay) and plant.delay >= 0)):
         return None
     h = controller.sample_time
     if plant.dt is not None:
@@ -150,7 +149,7 @@ def _minimal_group(num: np.ndarray, num_trailing: int, den: np.ndarray, den_trai
     (zeros, zeros_ok), (poles, poles_ok) = (roots_many(num, num_trailing),
                                             roots_many(den, den_trailing))
     distance = np.abs(zeros[:, :, None] - poles[:, None, :])
-    near = distance <= 2 * _CANCEL_TOL * np.maximum(1.0, np.abs(zeros))[:, :, None]
+    near = distance <= 2 * CANCEL_TOL * np.maximum(1.0, np.abs(zeros))[:, :, None]
     gain = num[:, 0] / den[:, 0]
     ok = ~np.any(near, axis=(1, 2)) & (gain != 0) & np.isfinite(gain) & zeros_ok & poles_ok
     new_num = gain[:, None] * poly_many(zeros)[0].real  # [gain] without zeros
@@ -202,18 +201,15 @@ def _loops(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray | None,
     plain = _transfer_functions(A_tf, B_tf, C_tf, zero)
     shifted = _transfer_functions(A_tf - np.eye(A_tf.shape[-1]), B_tf, C_tf, zero)
     valid = plain[2] & shifted[2]
-    law_tfs = _law_tfs(*_distinct_laws([distinct[k] for k in position[rows]]))
+    law_tfs = _law_tfs(distinct, position[rows])
     plant_lead = np.minimum(_leading_zeros(plain[0]), plain[0].shape[1] - 1)
     shifted_lead = np.minimum(_leading_zeros(shifted[0]), shifted[0].shape[1] - 1)
-    valid &= _well_posed(plain[0][np.arange(rows.size), plant_lead], plain[1],
-                         plain[0].shape[1] - plant_lead, law_tfs, steps)
+    valid &= _formable(plain[0][np.arange(rows.size), plant_lead], plain[1], law_tfs)
     poles, solved = _eigvals(matrix[rows])
     valid &= solved
     verdicts = _verdicts(poles, h[rows], model_description(discrete, False))
-    in_range = np.isfinite(h[rows]) & (h[rows] > 0)  # Loop's dt (its delay: steps·dt)
     formed = _loop_polynomials((plain[0], plant_lead, plain[1]),
-                               (shifted[0], shifted_lead, shifted[1]), law_tfs,
-                               valid & in_range)
+                               (shifted[0], shifted_lead, shifted[1]), law_tfs, valid)
     for k, j in enumerate(rows):
         if valid[k]:
             step = float(h[j])
@@ -334,18 +330,15 @@ def _distinct_laws(laws: Sequence[tuple[np.ndarray, ...]]
 
 def _law_tfs(distinct: Sequence[tuple[np.ndarray, ...]], position: np.ndarray
              ) -> tuple[list[tuple], np.ndarray]:
-    """C(z) plain and shifted, with its leading coefficients (``_well_posed``), of each
+    """C(z) plain and shifted, with its leading coefficients (``_formable``), of each
     of the ``distinct`` laws (all of one order), and the ``position`` of each row's."""
     entries = []
     for (num, den), shifted in _law_transfer_functions(distinct):
         nonzero = np.flatnonzero(num)
         finite = bool(np.all(np.isfinite(num)) and np.all(np.isfinite(den)))
-        if not nonzero.size:  # a law of zero gains: Loop's num is [0], L(∞) = 0
-            entries.append(((num, den), shifted, 0.0 if finite else np.nan, den[0], 0, 1))
-            continue
-        first = int(nonzero[0])
-        entries.append(((num, den), shifted, num[first] if finite else np.nan, den[0],
-                        num.size - first, den.size))
+        # A law of zero gains leads with 0 (Loop's num is [0]).
+        lead = (num[nonzero[0]] if nonzero.size else 0.0) if finite else np.nan
+        entries.append(((num, den), shifted, lead, den[0]))
     return entries, position
 
 
@@ -395,28 +388,20 @@ def _divide_by_x_plus_1(p: np.ndarray) -> np.ndarray:
     return quotient
 
 
-def _well_posed(plant_lead: np.ndarray, plant_den: np.ndarray, plant_num_size: np.ndarray,
-                law_tfs: tuple[list[tuple], np.ndarray], steps: int) -> np.ndarray:
-    """False where ``check_well_posed`` could raise (1 + L(∞) within twice its tolerance
-    of 0) or where ``LoopModel.loop`` would reject the loop or lead with another term.
-
-    L(∞) from the leading coefficients, as ``at_infinity`` reads np.convolve's first
-    nonzero term (the law's leading zeros times the plant's give zeros); a dead time of
-    ``steps`` periods raises den's degree by as many (z^N).
+def _formable(plant_lead: np.ndarray, plant_den: np.ndarray,
+              law_tfs: tuple[list[tuple], np.ndarray]) -> np.ndarray:
+    """False where ``LoopModel.loop`` would reject the loop or lead with another term: L's
+    leading coefficients (the law's first nonzero times the plant's, np.convolve's first
+    term) finite and not vanishing. ``check_well_posed`` always passes here: the sampled
+    plant is strictly proper (y[k] reads u[k − 1]), so L(∞) = 0.
     """
     entries, position = law_tfs
-    law_lead, law_den0, law_num_size, law_den_size = (
-        np.array([entry[k] for entry in entries], float)[position] for k in range(2, 6))
+    law_lead, law_den0 = (np.array([entry[k] for entry in entries], float)[position]
+                          for k in (2, 3))
     with np.errstate(all="ignore"):
         lead_num, lead_den = law_lead * plant_lead, law_den0 * plant_den[:, 0]
-        num_size = law_num_size + plant_num_size
-        den_size = law_den_size + plant_den.shape[1] + steps
-        feedthrough = np.where(num_size == den_size, lead_num / lead_den, 0.0)
-        zero_law = law_lead == 0
-        return (((np.abs(lead_num) > _TINY) | zero_law) & (np.abs(lead_num) < np.inf)
-                & (np.abs(lead_den) > _TINY) & (np.abs(lead_den) < np.inf)
-                & (num_size <= den_size)
-                & (np.abs(1.0 + feedthrough) > 2 * ILL_POSED_TOLERANCE))
+        return (((np.abs(lead_num) > _TINY) | (law_lead == 0)) & (np.abs(lead_num) < np.inf)
+                & (np.abs(lead_den) > _TINY) & (np.abs(lead_den) < np.inf))
 
 
 def _transfer_functions(A: np.ndarray, B: np.ndarray, C: np.ndarray, d: np.ndarray

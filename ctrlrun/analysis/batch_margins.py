@@ -34,8 +34,8 @@ from ctrlrun.analysis.crossings import (
 )
 from ctrlrun.analysis.frequency import Loop, _phase_margin_deg
 
-__all__ = ["REPORTED", "LoopGroup", "interior_extrema", "loop_groups", "refined_roots",
-           "reported_margins", "unit_circle_forms"]
+__all__ = ["REPORTED", "LoopGroup", "interior_extrema", "loop_groups", "reported_margins",
+           "unit_circle_forms"]
 
 #: The margins a run reports in its metrics (``Margins`` field names).
 REPORTED = ("gain_margin", "gain_margin_db", "phase_margin_deg", "delay_margin_s",
@@ -135,7 +135,9 @@ def loop_groups(loops: Sequence[Loop]) -> list[LoopGroup]:
     for (_, _, h), members in keyed.items():
         num = np.array([loops[i].shifted[0] for i in members])
         den = np.array([loops[i].shifted[1] for i in members])
-        groups.append(LoopGroup(members, _Response(num, den, h), unit_circle_forms(num, den)))
+        with np.errstate(all="ignore"):  # a loop out of range gets non-finite forms: not covered
+            forms = unit_circle_forms(num, den)
+        groups.append(LoopGroup(members, _Response(num, den, h), forms))
     return groups
 
 
@@ -197,7 +199,9 @@ def reported_margins(loops: Sequence[Loop], groups: Sequence[LoopGroup] | None =
     """
     results: list[dict[str, float | None] | None] = [None] * len(loops)
     for group in loop_groups(loops) if groups is None else groups:
-        for i, values in zip(group.members, _group_margins(group), strict=True):
+        with np.errstate(all="ignore"):  # rows out of range are found non-finite: not covered
+            found = _group_margins(group)
+        for i, values in zip(group.members, found, strict=True):
             results[i] = values
     return results
 

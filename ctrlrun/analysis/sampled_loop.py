@@ -26,6 +26,7 @@ from ctrlrun.plants.linear import LinearPlant, bare_plant, from_transfer_functio
 from ctrlrun.plants.memo import per_plant
 
 __all__ = [
+    "CANCEL_TOL",
     "DISCRETE_LOOP_DESCRIPTION",
     "SAMPLED_LOOP_DESCRIPTION",
     "controller_transfer_function",
@@ -47,6 +48,9 @@ DISCRETE_LOOP_DESCRIPTION = (
     "frequency response on z = e^(jωh) up to the Nyquist frequency π/h"
 )
 
+
+#: A zero within this (relative, at least absolute) of a pole cancels it (``minimal_plant``).
+CANCEL_TOL = 1e-7
 
 def sampled_loop_model(plant: LinearPlant, controller: Controller) -> LoopModel:
     """The discrete loop of a SISO ``plant`` and ``controller`` at its sample time.
@@ -108,7 +112,7 @@ def law_transfer_function(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.nda
     return num, den
 
 
-def minimal_plant(plant: LinearPlant, tol: float = 1e-7) -> LinearPlant:
+def minimal_plant(plant: LinearPlant, tol: float = CANCEL_TOL) -> LinearPlant:
     """SISO plant with cancelling pole-zero pairs removed (delay and dt kept, offset
     dropped); in s, or for a discrete plant in x = z − 1.
 

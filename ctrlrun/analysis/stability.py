@@ -139,14 +139,13 @@ def closed_loop_blocks(Ap: np.ndarray, Bp: np.ndarray, Cp: np.ndarray, Ac: np.nd
 
 
 def verdict_of_poles(poles: np.ndarray, h: float, method: str = "eigenvalues",
-                     note: str | None = None, model: str = MODEL_DESCRIPTION
-                     ) -> ClosedLoopStability:
+                     note: str | None = None) -> ClosedLoopStability:
     """The verdict of listed poles, with their continuous equivalents ln(z)/h (h in s)."""
     radius = float(np.max(np.abs(poles), initial=0.0))
     nonzero = poles[np.abs(poles) > 1e-12]
     continuous = np.log(nonzero.astype(complex)) / h
-    return ClosedLoopStability(poles, continuous, radius, radius < 1 - STABLE_TOL, model,
-                               method, note)
+    return ClosedLoopStability(poles, continuous, radius, radius < 1 - STABLE_TOL,
+                               method=method, note=note)
 
 
 def _delay_line_stability(sampled: DiscretePlant, controller: Controller
