@@ -67,7 +67,9 @@ class BatchOutputs:
     (variants, samples), each C-contiguous (a variant's row contiguous), of the first
     output and input; ``flagged`` (variants,) where a rollout value the engine's
     divergence check watches left ±limit or was not finite (a superset of the loops
-    ``simulate`` rejects: only those need it again; their rows are not to be used)."""
+    ``simulate`` rejects: only those need it again; their rows are not to be used).
+    Without a feedthrough y before and after the sample are equal bit for bit and
+    ``y_before_sample`` is ``y`` itself (one array: write both or neither)."""
 
     y: np.ndarray
     y_before_sample: np.ndarray
@@ -185,24 +187,27 @@ def simulate_batch(
     *,
     divergence_limit: float = 1e9,
     evaluator: Evaluator = "vm",
+    lanes: bool = True,
 ) -> list[Trajectory | SimulationDivergedError]:
     """Every loop's Trajectory, or the divergence it raised.
 
     Each result equals ``simulate`` of that loop alone; a diverging loop does not
     disturb the others. With ``evaluator="c"`` all run in one call of the lane-batched C
     rollout of their shared structure (``native_lanes``; backend ``c``, bit for bit the
-    compiled loop of each alone); where it cannot be written, each loop runs the compiled
-    C loop alone; where C does not build, all run on the NumPy batch axis (backend
-    ``numpy-batch``, equal to rounding: the same period evaluated in another order, and
-    a note saying why). Below ``_BATCH_AXIS_FROM`` variants, each loop instead runs alone
-    as ``simulate(..., backend="compiled")`` runs it (the virtual machine; its note).
+    compiled loop of each alone); where it cannot be written (or ``lanes`` is False:
+    the caller found it does not build), each loop runs the compiled C loop alone; where
+    C does not build, all run on the NumPy batch axis (backend ``numpy-batch``, equal to
+    rounding: the same period evaluated in another order, and a note saying why) — or,
+    below ``_BATCH_AXIS_FROM`` variants, each alone as ``simulate(..., backend="compiled")``
+    runs it (the virtual machine, and its own note saying why).
     """
     given = signals
     if getattr(controllers[0], "reads_reference_derivatives", False):
         signals = [s.with_derivatives() for s in signals]
     note = None
     if evaluator == "c":
-        compiled, why = _compiled(plants, x0s, controllers, signals, given, divergence_limit)
+        compiled, why = _compiled(plants, x0s, controllers, signals, given, divergence_limit,
+                                  lanes)
         if compiled is not None:
             return compiled
         note = f"backend c fell back to the NumPy batch axis: {why}"
@@ -250,12 +255,17 @@ def rollout_outputs(
     ``parameter_values`` where the caller has them (they are not stacked again), None
     to compute them here.
     """
+    if not plants:
+        empty = np.zeros((0, 0))
+        return BatchOutputs(empty, empty, empty, np.zeros(0, dtype=bool))
     if evaluator == "c":
         found = _lane_outputs(plants, x0s, controllers, signals, divergence_limit, values)
         if found is not None:
             return found
+    # The row lanes did not build: the full ones would not either (the same period).
     results = simulate_batch(plants, x0s, controllers, signals,
-                             divergence_limit=divergence_limit, evaluator=evaluator)
+                             divergence_limit=divergence_limit, evaluator=evaluator,
+                             lanes=False)
     shape = (len(results), signals[0].t.size)
     y, before, u = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
     flagged = np.zeros(len(results), dtype=bool)
@@ -334,7 +344,7 @@ def _trajectories(signals: Sequence[SampledSignals], layout: _Layout, steps: np.
 
 def _compiled(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
               controllers: Sequence[Controller], signals: Sequence[SampledSignals],
-              given: Sequence[SampledSignals], limit: float
+              given: Sequence[SampledSignals], limit: float, lanes: bool
               ) -> tuple[list[Trajectory | SimulationDivergedError] | None, str]:
     """Every loop through the lane-batched C rollout of ``signals`` (with the reference's
     derivatives where the controller reads them), else each through the compiled C loop
@@ -344,7 +354,7 @@ def _compiled(plants: Sequence[SampledPlant], x0s: Sequence[np.ndarray],
     template, key, _ = rollout_structure(plants[0], controllers[0])
     layout, n_periods = loop_layout(plants[0], controllers[0], signals[0])
     n_state = _initial_state(plants[0], x0s[0], controllers[0], signals[0]).size
-    scan, why = _lane_scan(key, template, layout, n_state)
+    scan, why = _lane_scan(key, template, layout, n_state) if lanes else (None, None)
     if scan is None or values is None:
         alone, failure = _c_scan(key, template, layout, n_state)  # built once, cached
         if alone is None:

@@ -358,6 +358,8 @@ def test_rollout_outputs_without_compiler(tmp_path, monkeypatch) -> None:
         outputs = rollout_outputs(*loops, divergence_limit=1e6, evaluator="c")
         _assert_rows_as_batch(outputs, simulate_batch(*loops, divergence_limit=1e6))
         assert not list(tmp_path.glob("c/*.so"))
+        # The row lanes failed: the full lanes (the same period) are not tried again.
+        assert batch_rollout._lane_scan.cache_info().currsize == 0
     finally:
         for cache in caches:
             cache.cache_clear()
@@ -456,3 +458,9 @@ def test_initial_state_of_a_pid_in_closed_form() -> None:
     past_inputs = [0.0] * (plant.n_augmented - 2)  # the dead time's register, at rest
     np.testing.assert_allclose(state, [*x0, *past_inputs, 0.0, 0.0, controller.c * 0.3 - y0],
                                rtol=1e-15, atol=1e-15)
+
+
+def test_rollout_outputs_of_no_loops_is_empty() -> None:
+    """Zero variants: empty rows, nothing flagged (no first loop to read a layout from)."""
+    outputs = rollout_outputs([], [], [], [], evaluator="c")
+    assert outputs.y.shape[0] == outputs.u.shape[0] == outputs.flagged.size == 0
